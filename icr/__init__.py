@@ -1,0 +1,64 @@
+"""Independent contact regions (ICRs) of frictionless grasps on triangle meshes.
+
+Roa & Suarez, "Determination of Independent Contact Regions on Discretized 3D Objects": find a
+force-closure grasp (Algorithm 1), improve it to a locally optimal one (Algorithm 2) and grow the
+regions (Algorithm 3) in which fingers may be placed independently while the grasp keeps a
+guaranteed minimum quality.
+"""
+
+from .errors import (
+    IcrError,
+    MeshError,
+    MeshWarning,
+    NearSymmetryError,
+    NoForceClosureError,
+    ParameterError,
+    RegionError,
+    ResultFileError,
+)
+from .grasp import Grasp
+from .optimize import OptimizationResult, optimize_grasp
+from .pipeline import Pipeline, compute_icr, run_pipeline
+from .quality import grasp_quality, hull_facets, is_force_closure
+from .regions import Regions, compute_regions
+from .result import IcrResult, load_result
+from .search import SearchResult, find_force_closure_grasp
+from .surface import ContactSurface, load_surface
+from .symmetry import SymmetryReport, assess_symmetry
+from .tolerances import Tolerances
+from .wrench import contact_wrenches
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ContactSurface",
+    "Grasp",
+    "IcrError",
+    "IcrResult",
+    "MeshError",
+    "MeshWarning",
+    "NearSymmetryError",
+    "NoForceClosureError",
+    "OptimizationResult",
+    "ParameterError",
+    "Pipeline",
+    "RegionError",
+    "Regions",
+    "ResultFileError",
+    "SearchResult",
+    "SymmetryReport",
+    "Tolerances",
+    "__version__",
+    "assess_symmetry",
+    "compute_icr",
+    "compute_regions",
+    "contact_wrenches",
+    "find_force_closure_grasp",
+    "grasp_quality",
+    "hull_facets",
+    "is_force_closure",
+    "load_result",
+    "load_surface",
+    "optimize_grasp",
+    "run_pipeline",
+]

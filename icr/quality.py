@@ -1,0 +1,202 @@
+"""Force closure and the quality of frictionless grasps in the scaled wrench space.
+
+A grasp of ``k`` frictionless contacts with primitive wrenches ``W`` is force closure when the
+origin lies strictly inside ``CH(W)``; its quality ``Q`` is the distance from the origin to the
+nearest facet of the hull, 0 when it is not force closure.
+
+For seven contacts the hull in R^6 is a simplex, handled without qhull: with
+``M = [[w_0 ... w_6], [1 ... 1]]`` (7x7, one column per contact) and ``B = M^-1``, row ``j`` of
+``B`` gives the barycentric coordinate ``lambda_j(x) = g_j . x + h_j`` that vanishes on the facet
+opposite vertex ``j``. The origin's coordinates are ``h = B[:, 6]``; Lemma 1 of the paper (the
+centroid, whose coordinates are all 1/7, and the origin on the same side of every facet) is
+``h > 0``, and the distance from the origin to facet ``j`` is ``h_j / |g_j|``. Replacing vertex
+``i`` by a point with coordinates ``z`` is a rank-one update of ``B`` (Sherman-Morrison), which
+is how Algorithms 1 and 2 score thousands of candidate grasps at once.
+
+More than seven contacts use qhull (``scipy.spatial.ConvexHull``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .tolerances import DEFAULT_TOLERANCES, Tolerances
+
+
+@dataclass(frozen=True)
+class HullFacets:
+    """Facets of the convex hull of a grasp's wrenches.
+
+    Attributes
+    ----------
+    normals : (f, 6) float
+        Outward unit normals.
+    distances : (f,) float
+        Signed distance from the origin to each facet's hyperplane, positive when the origin is
+        on the inner side (``normals[f] . x <= distances[f]`` inside; the quality is their minimum).
+    vertices : (f, 6) int
+        For each facet, the positions (0..k-1) in the grasp of the six wrenches spanning it.
+    """
+
+    normals: np.ndarray
+    distances: np.ndarray
+    vertices: np.ndarray
+
+    @property
+    def quality(self) -> float:
+        """Distance from the origin to the nearest facet, 0 if the origin is not strictly inside."""
+        q = float(self.distances.min())
+        return q if q > 0 else 0.0
+
+    def incident(self, position: int) -> np.ndarray:
+        """Indices of the facets that contain the grasp's wrench number ``position``."""
+        return np.flatnonzero(np.any(self.vertices == position, axis=1))
+
+
+def simplex_inverse(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES):
+    """Barycentric matrix ``B = M^-1`` of seven wrenches, or None if they span less than R^6.
+
+    Parameters
+    ----------
+    wrenches : (7, 6) float
+
+    Returns
+    -------
+    B : (7, 7) float or None
+        ``B @ [x, 1]`` are the barycentric coordinates of ``x``.
+    """
+    m = np.vstack([np.asarray(wrenches, dtype=float).T, np.ones(7)])
+    try:
+        inv = np.linalg.inv(m)
+    except np.linalg.LinAlgError:
+        return None
+    # Frobenius condition number, an upper bound of the 2-norm one
+    if np.linalg.norm(m) * np.linalg.norm(inv) * tolerances.simplex_rank >= 1:
+        return None
+    return inv
+
+
+def simplex_facets(inverse: np.ndarray) -> HullFacets:
+    """Facets of a simplex from its barycentric matrix (facet ``j`` is opposite vertex ``j``)."""
+    g = inverse[:, :6]
+    h = inverse[:, 6]
+    norms = np.linalg.norm(g, axis=1)
+    verts = np.array([[i for i in range(7) if i != j] for j in range(7)])
+    return HullFacets(normals=-g / norms[:, None], distances=h / norms, vertices=verts)
+
+
+def hull_facets(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> HullFacets | None:
+    """Facets of ``CH(wrenches)``; None when the wrenches span less than R^6.
+
+    Parameters
+    ----------
+    wrenches : (k, 6) float, k >= 7
+    """
+    w = np.asarray(wrenches, dtype=float)
+    if len(w) == 7:
+        inv = simplex_inverse(w, tolerances)
+        return None if inv is None else simplex_facets(inv)
+    try:
+        hull = ConvexHull(w)
+    except QhullError:
+        return None
+    eq = hull.equations  # a . x + b <= 0 inside, |a| = 1
+    return HullFacets(normals=eq[:, :6], distances=-eq[:, 6], vertices=hull.simplices)
+
+
+def grasp_quality(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> float:
+    """Quality ``Q`` of a frictionless grasp: distance from the origin to the nearest facet of the
+    hull of its primitive wrenches, 0 when it is not force closure.
+
+    Parameters
+    ----------
+    wrenches : (k, 6) float, k >= 7
+        Scaled primitive wrenches (see :func:`icr.contact_wrenches`).
+    """
+    facets = hull_facets(wrenches, tolerances)
+    return 0.0 if facets is None else facets.quality
+
+
+def is_force_closure(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> bool:
+    """Whether the origin lies strictly inside the hull of the wrenches (Lemma 1)."""
+    w = np.asarray(wrenches, dtype=float)
+    if len(w) == 7:
+        inv = simplex_inverse(w, tolerances)
+        return inv is not None and bool(np.all(inv[:, 6] > tolerances.barycentric))
+    return grasp_quality(w, tolerances) > 0
+
+
+def replacement_scores(inverse, coords, replace, tolerances: Tolerances = DEFAULT_TOLERANCES):
+    """Quality of the simplices obtained by replacing one vertex by each of many candidates.
+
+    The new barycentric matrix is the rank-one update (Sherman-Morrison) ``row'_i = row_i / z_i``
+    and ``row'_j = row_j - (z_j / z_i) row_i``, with ``z`` the candidate's coordinates, so each new
+    facet distance ``h'_j / |g'_j|`` follows from the old rows and their Gram matrix.
+
+    Parameters
+    ----------
+    inverse : (7, 7) float
+        Barycentric matrix of the current simplex.
+    coords : (c, 7) float
+        Barycentric coordinates ``inverse @ [w, 1]`` of the candidate wrenches.
+    replace : (r,) int
+        Positions (0..6) of the vertices that each candidate may replace.
+
+    Returns
+    -------
+    quality : (c, r) float
+        Quality of each new simplex; 0 where it is not force closure or is degenerate.
+    """
+    replace = np.atleast_1d(np.asarray(replace, dtype=int))
+    h = inverse[:, 6]
+    g = inverse[:, :6]
+    gram = g @ g.T
+    zi = coords[:, replace]  # (c, r)
+    ok = zi > tolerances.replacement_pivot  # h'_i = h_i / z_i must be positive
+    zi = np.where(ok, zi, 1.0)
+    ratio = coords[:, None, :] / zi[:, :, None]  # (c, r, 7)
+    new_h = h[None, None, :] - ratio * h[replace][None, :, None]
+    g_ii = gram[replace, replace][None, :, None]
+    g2 = gram.diagonal()[None, None, :] - 2 * ratio * gram[replace][None, :, :] + ratio**2 * g_ii
+    cols = np.arange(len(replace))
+    new_h[:, cols, replace] = h[replace][None, :] / zi
+    g2[:, cols, replace] = gram[replace, replace][None, :] / zi**2
+    ok &= np.all(new_h > tolerances.barycentric, axis=2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = np.min(new_h / np.sqrt(np.maximum(g2, 0.0)), axis=2)
+    return np.where(ok & np.isfinite(q), q, 0.0)
+
+
+def simplex_qualities(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> np.ndarray:
+    """Quality of many seven-contact grasps at once.
+
+    Parameters
+    ----------
+    wrenches : (b, 7, 6) float
+
+    Returns
+    -------
+    quality : (b,) float
+        0 where a grasp is not force closure or its wrenches span less than R^6.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    m = np.concatenate([np.swapaxes(w, 1, 2), np.ones((len(w), 1, 7))], axis=1)
+    try:
+        inv = np.linalg.inv(m)
+    except np.linalg.LinAlgError:  # an exactly singular one in the batch: go one by one
+        inv = np.stack([_inverse_or_identity(x, tolerances) for x in m])
+    cond = np.linalg.norm(m, axis=(1, 2)) * np.linalg.norm(inv, axis=(1, 2))
+    ok = np.isfinite(cond) & (cond * tolerances.simplex_rank < 1)
+    h = inv[:, :, 6]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q = (h / np.linalg.norm(inv[:, :, :6], axis=2)).min(axis=1)
+    ok &= np.all(h > tolerances.barycentric, axis=1)
+    return np.where(ok, q, 0.0)
+
+
+def _inverse_or_identity(m, tolerances):
+    inv = simplex_inverse(m[:6].T, tolerances)
+    return np.full((7, 7), np.inf) if inv is None else inv

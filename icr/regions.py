@@ -1,0 +1,169 @@
+"""Algorithm 3 of the paper: grow the independent contact regions around an optimal grasp.
+
+With ``Q`` the grasp's quality and ``Q_r = alpha * Q``, each hull facet ``f`` (outward unit
+normal ``a_f``) gets a hyperplane ``a_f . x = Q_r`` parallel to it and tangent to the ball of
+radius ``Q_r``. The search zone of finger ``i`` is ``S_i = {x : a_f . x >= Q_r for every facet f
+that contains w_i}``. If every finger's wrench lies in its zone, the new hull still contains the
+ball of radius ``Q_r``: for any unit ``u``, write it as a non-negative combination
+``sum mu_f a_f`` of the normals of the facets at the vertex ``w_k`` that ``u`` maximises over the
+old hull; then ``u . w'_k = sum mu_f a_f . w'_k >= Q_r sum mu_f >= Q_r`` since
+``sum mu_f >= |u| = 1``. So every such grasp has quality at least ``Q_r``.
+
+Each region grows breadth-first over edge neighbours from the grasp face, through faces whose
+wrench lies in the zone. ``coverage="centroid"`` tests the face centroid (the paper);
+``coverage="face"`` tests the wrenches of the three vertices with the face normal, so that every
+point of every region face carries the guarantee (the zone is convex and the wrench is affine in
+the point on a face).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import NoForceClosureError, ParameterError, RegionError, check_range
+from .grasp import Grasp
+from .optimize import check_grasp_faces
+from .quality import hull_facets
+from .surface import ContactSurface
+from .tolerances import DEFAULT_TOLERANCES, Tolerances
+
+COVERAGES = ("centroid", "face")
+
+
+@dataclass(frozen=True)
+class Regions:
+    """Independent contact regions of a grasp.
+
+    Attributes
+    ----------
+    faces : tuple of tuple of int
+        Face indices of each finger's region, in breadth-first order from the grasp face.
+    min_quality : float
+        ``Q_r = alpha * Q``: every grasp with one contact in each region has at least this quality.
+    alpha : float
+        Fraction of the grasp's quality that is guaranteed.
+    coverage : str
+        ``"centroid"`` (face centroids guaranteed) or ``"face"`` (every point of the faces).
+    zone_normals : tuple of (m_i, 6) float arrays
+        Outward unit normals ``a`` of each finger's zone: the zone is ``a . x >= min_quality``.
+    seconds : float
+        Wall time.
+    """
+
+    faces: tuple[tuple[int, ...], ...]
+    min_quality: float
+    alpha: float
+    coverage: str
+    zone_normals: tuple[np.ndarray, ...]
+    seconds: float
+
+    @property
+    def sizes(self) -> tuple[int, ...]:
+        """Number of faces in each region."""
+        return tuple(len(r) for r in self.faces)
+
+    @property
+    def n_grasps(self) -> int:
+        """Number of distinct guaranteed grasps: the product of the region sizes (exact)."""
+        return math.prod(self.sizes)
+
+    def in_zone(self, finger: int, wrenches) -> np.ndarray:
+        """Whether wrenches ``(k, 6)`` lie in the zone of ``finger``, ``(k,) bool``."""
+        return np.all(
+            np.asarray(wrenches) @ self.zone_normals[finger].T >= self.min_quality, axis=-1
+        )
+
+
+def _grow(seed: int, member: np.ndarray, indptr: np.ndarray, indices: np.ndarray):
+    """Breadth-first growth from ``seed`` over edge neighbours through ``member`` faces."""
+    region = [seed]
+    seen = {seed}
+    head = 0
+    while head < len(region):
+        f = region[head]
+        head += 1
+        for nb in indices[indptr[f] : indptr[f + 1]].tolist():
+            if nb not in seen and member[nb]:
+                seen.add(nb)
+                region.append(nb)
+    return tuple(region)
+
+
+def compute_regions(
+    surface: ContactSurface,
+    grasp: Grasp,
+    *,
+    alpha: float = 0.75,
+    coverage: str = "centroid",
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> Regions:
+    """Independent contact regions around a force-closure grasp (Algorithm 3).
+
+    Parameters
+    ----------
+    surface : ContactSurface
+    grasp : Grasp
+        A force-closure grasp, normally the locally optimal one of :func:`icr.optimize_grasp`.
+    alpha : float in (0, 1]
+        Guaranteed fraction of the grasp's quality.
+    coverage : {"centroid", "face"}
+        What the guarantee covers: face centroids (the paper) or every point of every face.
+
+    Returns
+    -------
+    Regions
+
+    Raises
+    ------
+    ParameterError
+        ``alpha`` outside (0, 1], unknown ``coverage``, bad face indices.
+    NoForceClosureError
+        ``grasp`` is not force closure.
+    RegionError
+        With ``coverage="face"``, a grasp face is not wholly inside its zone at this ``alpha``
+        (the message gives the largest ``alpha`` that works).
+    """
+    t0 = time.perf_counter()
+    check_range("alpha", alpha, low=0, low_open=True, high=1)
+    if coverage not in COVERAGES:
+        raise ParameterError(f"coverage must be one of {COVERAGES}; got {coverage!r}")
+    faces = check_grasp_faces(surface, grasp.faces)
+    facets = hull_facets(surface.wrenches[faces], tolerances)
+    if facets is None or facets.quality <= 0:
+        raise NoForceClosureError(f"grasp {faces.tolist()} is not force closure; it has no regions")
+    q_r = float(alpha) * facets.quality
+
+    # Reach of every face along every facet normal, once: (n, f). A face's reach is that of its
+    # centroid, or the least of its three vertices' (the whole face then lies beyond).
+    if coverage == "centroid":
+        reach = surface.wrenches @ facets.normals.T
+    else:
+        reach = (surface.vertex_wrenches @ facets.normals.T).min(axis=1)
+    indptr, indices = surface.neighbours.indptr, surface.neighbours.indices
+    regions, zone_normals = [], []
+    for i, seed in enumerate(faces):
+        incident = facets.incident(i)
+        zone_normals.append(facets.normals[incident])
+        member = np.all(reach[:, incident] >= q_r, axis=1) & surface.valid
+        if coverage == "centroid":
+            member[seed] = True  # a . w_i = d_f >= Q >= Q_r: rounding must not drop it
+        elif not member[seed]:
+            limit = reach[seed, incident].min() / facets.quality
+            raise RegionError(
+                f"with coverage='face' the face {int(seed)} of finger {i} is not wholly inside "
+                f"its search zone at alpha={alpha}; use alpha <= {math.floor(limit * 1e4) / 1e4}"
+                " or coverage='centroid'"
+            )
+        regions.append(_grow(int(seed), member, indptr, indices))
+    return Regions(
+        faces=tuple(regions),
+        min_quality=q_r,
+        alpha=float(alpha),
+        coverage=coverage,
+        zone_normals=tuple(zone_normals),
+        seconds=time.perf_counter() - t0,
+    )

@@ -1,0 +1,205 @@
+"""Algorithm 1 of the paper: find one frictionless force-closure grasp.
+
+Start from random distinct faces; while the grasp is not force closure, take the critical
+hyperplanes (facets with the origin strictly on the far side from the centroid ``P``), the
+replaceable points (those on every critical facet) and the candidates (points beyond the origin
+w.r.t. hyperplanes through it parallel to the critical ones); pair each candidate with the closest
+replaceable point and move to the first candidate, in random order, that brings the centroid
+closer to the origin, else to the one that brings it closest. Grasps already visited are never
+revisited. Effort is bounded: a restart after a dead end, an error after ``max_iterations``.
+
+More than seven fingers: a seven-finger force-closure grasp plus random distinct faces is force
+closure (the hull only grows), and Algorithm 2 then improves all of them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import NearSymmetryError, NoForceClosureError, check_range
+from .grasp import Grasp, as_rng, check_n_fingers
+from .quality import grasp_quality, simplex_facets, simplex_inverse
+from .surface import ContactSurface
+from .symmetry import describe_direction
+from .tolerances import DEFAULT_TOLERANCES, Tolerances
+
+_START_ATTEMPTS = 1000
+
+
+@dataclass(frozen=True)
+class SearchResult:
+    """Outcome of Algorithm 1.
+
+    Attributes
+    ----------
+    grasp : Grasp
+        The first force-closure grasp found.
+    iterations : int
+        Replacements made (0 when the random start was already force closure).
+    distances : tuple of float
+        Distance from the origin to the wrench centroid ``P`` at each visited grasp.
+    restarts : int
+        Fresh random starts after a dead end.
+    seconds : float
+        Wall time.
+    """
+
+    grasp: Grasp
+    iterations: int
+    distances: tuple[float, ...]
+    restarts: int
+    seconds: float
+
+
+def check_admits_force_closure(surface: ContactSurface, tolerances: Tolerances) -> None:
+    """Raise :class:`NoForceClosureError` if no grasp of the surface can be force closure."""
+    report = surface.symmetry
+    if not report.admits_force_closure(tolerances):
+        raise NearSymmetryError(
+            "the object admits no frictionless force-closure grasp: no contact wrench reaches "
+            f"beyond {report.quality_bound:.1e} along [{describe_direction(report.bound_direction)}]"
+            " (a sphere or a body of revolution cannot be held by frictionless fingers)"
+        )
+
+
+def _random_start(rng, candidates, n, wrenches, tolerances):
+    for _ in range(_START_ATTEMPTS):
+        faces = rng.choice(candidates, size=n, replace=False)
+        inv = simplex_inverse(wrenches[faces], tolerances)
+        if inv is not None:
+            return faces, inv
+    raise NoForceClosureError(
+        f"{_START_ATTEMPTS} random sets of {n} faces all had wrenches spanning less than R^6; "
+        "the object admits no frictionless force-closure grasp"
+    )
+
+
+def _first_unvisited(faces, rpos, pool_faces, new_dist, pivot, dist, visited, order):
+    """Best-first choice of Algorithm 1: the first candidate in ``order`` that brings the centroid
+    closer, else the one that brings it closest, skipping visited grasps; None if all are."""
+
+    def unvisited(ks):
+        for k in ks:
+            trial = faces.copy()
+            trial[rpos[k]] = pool_faces[k]
+            if frozenset(trial.tolist()) not in visited:
+                return trial
+        return None
+
+    ok = order[pivot[order]]
+    chosen = unvisited(ok[new_dist[ok] < dist])
+    if chosen is None:
+        ok = np.flatnonzero(pivot)
+        chosen = unvisited(ok[np.argsort(new_dist[ok], kind="stable")])
+    return chosen
+
+
+def _search_simplex(surface, rng, max_iterations, tolerances):
+    w_all = surface.wrenches
+    cand = surface.candidates
+    affine = np.hstack([w_all[cand], np.ones((len(cand), 1))])
+    position = np.full(surface.n_faces, -1)
+    position[cand] = np.arange(len(cand))
+    visited: set[frozenset] = set()
+    faces, inv = _random_start(rng, cand, 7, w_all, tolerances)
+    visited.add(frozenset(faces.tolist()))
+    distances, restarts = [], 0
+    for it in range(max_iterations + 1):
+        h = inv[:, 6]
+        centroid = w_all[faces].mean(axis=0)
+        dist = float(np.linalg.norm(centroid))
+        distances.append(dist)
+        if np.all(h > tolerances.barycentric):
+            q = simplex_facets(inv).quality
+            return faces, q, it, distances, restarts
+        if it == max_iterations:
+            break
+        critical = h <= tolerances.barycentric
+        replaceable = np.flatnonzero(~critical)
+        lam = affine @ inv.T  # barycentric coordinates of every candidate
+        # beyond the origin w.r.t. the hyperplane through it parallel to each critical facet:
+        # g_j . w < 0, i.e. lambda_j(w) < h_j
+        beyond = np.all(lam[:, critical] < h[critical], axis=1)
+        beyond[position[faces]] = False
+        pool = np.flatnonzero(beyond)
+        if pool.size == 0:  # no oriented candidate: any other face may serve
+            pool = np.setdiff1d(np.arange(len(cand)), position[faces])
+        cw = w_all[cand[pool]]
+        rw = w_all[faces[replaceable]]
+        d2 = (rw**2).sum(axis=1)[None, :] - 2 * cw @ rw.T  # |c - r|^2 up to a per-row constant
+        rpos = replaceable[np.argmin(d2, axis=1)]
+        pivot = np.abs(lam[pool, rpos]) > tolerances.replacement_pivot
+        new_dist = np.linalg.norm(centroid + (cw - w_all[faces[rpos]]) / 7, axis=1)
+        chosen = _first_unvisited(
+            faces, rpos, cand[pool], new_dist, pivot, dist, visited, rng.permutation(pool.size)
+        )
+        if chosen is not None:
+            new_inv = simplex_inverse(w_all[chosen], tolerances)
+        if chosen is None or new_inv is None:
+            restarts += 1
+            chosen, new_inv = _random_start(rng, cand, 7, w_all, tolerances)
+        visited.add(frozenset(chosen.tolist()))
+        faces, inv = chosen, new_inv
+    raise NoForceClosureError(
+        f"no force-closure grasp found in {max_iterations} iterations ({restarts} restarts); "
+        "the object may admit none, or raise max_iterations"
+    )
+
+
+def find_force_closure_grasp(
+    surface: ContactSurface,
+    *,
+    n_fingers: int = 7,
+    rng=None,
+    max_iterations: int = 5000,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> SearchResult:
+    """Find a frictionless force-closure grasp (Algorithm 1).
+
+    Parameters
+    ----------
+    surface : ContactSurface
+        From :func:`icr.load_surface`.
+    n_fingers : int
+        Number of contacts, at least 7.
+    rng : numpy.random.Generator, int or None
+        Source of the random start and of the candidate order.
+    max_iterations : int
+        Replacements allowed before giving up.
+    tolerances : Tolerances
+
+    Returns
+    -------
+    SearchResult
+
+    Raises
+    ------
+    NoForceClosureError
+        The object admits no frictionless force closure (e.g. a body of revolution), or none was
+        found within ``max_iterations``.
+    ParameterError
+        ``n_fingers`` below 7 or above the number of usable faces; bad ``rng`` or
+        ``max_iterations``.
+    """
+    t0 = time.perf_counter()
+    n_fingers = check_n_fingers(n_fingers, len(surface.candidates))
+    check_range("max_iterations", max_iterations, low=1)
+    rng = as_rng(rng)
+    check_admits_force_closure(surface, tolerances)
+    faces, q, it, distances, restarts = _search_simplex(surface, rng, max_iterations, tolerances)
+    if n_fingers > 7:
+        others = np.setdiff1d(surface.candidates, faces)
+        extra = rng.choice(others, size=n_fingers - 7, replace=False)
+        faces = np.concatenate([faces, extra])
+        q = grasp_quality(surface.wrenches[faces], tolerances)
+    grasp = Grasp(faces=tuple(int(f) for f in faces), quality=float(q))
+    return SearchResult(
+        grasp=grasp,
+        iterations=it,
+        distances=tuple(distances),
+        restarts=restarts,
+        seconds=time.perf_counter() - t0,
+    )

@@ -1,0 +1,263 @@
+"""The contact surface: a triangle mesh turned into contact candidates and their wrenches.
+
+Follows the object model of DESIGN.md: candidates are face centroids with inward unit normals,
+face indices are those of ``trimesh.load(path, force="mesh")`` in load order, torques are taken
+about the centre of mass (the surface centroid for a mesh that is not watertight) and divided by
+the torque length.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import warnings
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .errors import MeshError, MeshWarning, check_range
+from .tolerances import DEFAULT_TOLERANCES, Tolerances
+from .wrench import contact_wrenches
+
+
+@dataclass(frozen=True, eq=False)
+class ContactSurface:
+    """Contact candidates of a mesh, with their wrenches and neighbourhoods.
+
+    Attributes
+    ----------
+    mesh : trimesh.Trimesh
+        The mesh, faces in load order (inward normals are the negated ``mesh.face_normals``).
+    path : str or None
+        The file it was loaded from.
+    sha256 : str or None
+        Hash of that file's bytes.
+    points : (n, 3) float, metres
+        Face centroids.
+    normals : (n, 3) float
+        Unit inward face normals (zero for degenerate faces).
+    valid : (n,) bool
+        Faces that may be contacts (not degenerate).
+    reference_point : (3,) float, metres
+        Centre of mass (watertight) or area-weighted surface centroid.
+    torque_length : float, metres
+        Torque scale lambda.
+    wrenches : (n, 6) float
+        Scaled primitive wrench of each face centroid.
+    adjacency : (m, 2) int
+        Pairs of faces sharing an edge.
+    watertight : bool
+        Whether inside, outside and the centre of mass are exact.
+    warnings : tuple of str
+        What was estimated or repaired while loading.
+    """
+
+    mesh: trimesh.Trimesh
+    path: str | None
+    sha256: str | None
+    points: np.ndarray
+    normals: np.ndarray
+    valid: np.ndarray
+    reference_point: np.ndarray
+    torque_length: float
+    wrenches: np.ndarray
+    adjacency: np.ndarray
+    watertight: bool
+    warnings: tuple[str, ...] = field(default=())
+
+    @property
+    def n_faces(self) -> int:
+        """Number of faces of the mesh, degenerate ones included."""
+        return len(self.points)
+
+    @cached_property
+    def candidates(self) -> np.ndarray:
+        """Indices of the faces that may be contacts, ``(c,) int``."""
+        return np.flatnonzero(self.valid)
+
+    @cached_property
+    def vertex_wrenches(self) -> np.ndarray:
+        """Wrench of each face's three vertices with the face's normal, ``(n, 3, 6) float``.
+
+        Every point of a face is a convex combination of its vertices with the same normal, and
+        the torque is linear in the point, so its wrench is the same combination of these three.
+        """
+        corners = self.mesh.vertices[self.mesh.faces]
+        return contact_wrenches(
+            corners, self.normals[:, None, :], self.reference_point, self.torque_length
+        )
+
+    @cached_property
+    def neighbours(self):
+        """Face adjacency as a symmetric ``scipy.sparse.csr_matrix`` of shape (n, n)."""
+        from scipy.sparse import coo_matrix
+
+        a = self.adjacency
+        n = self.n_faces
+        rows = np.concatenate([a[:, 0], a[:, 1]])
+        cols = np.concatenate([a[:, 1], a[:, 0]])
+        return coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n)).tocsr()
+
+    @cached_property
+    def symmetry(self):
+        """How far the object is from rotational symmetry, :class:`icr.symmetry.SymmetryReport`."""
+        from .symmetry import assess_symmetry
+
+        return assess_symmetry(self)
+
+    def wrenches_at(self, points, faces) -> np.ndarray:
+        """Wrenches of arbitrary points on given faces (the face's normal), ``(k, 6) float``."""
+        faces = np.asarray(faces, dtype=int)
+        return contact_wrenches(
+            points, self.normals[faces], self.reference_point, self.torque_length
+        )
+
+
+def _file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _read_mesh(path: Path) -> trimesh.Trimesh:
+    if not path.exists():
+        raise MeshError(
+            f"mesh file not found: {path} (give the path of an OBJ, STL, PLY, ... file)"
+        )
+    if not path.is_file():
+        raise MeshError(f"mesh path is not a file: {path}")
+    try:
+        raw = trimesh.load(path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise MeshError(
+            f"cannot read {path} as a triangle mesh ({type(exc).__name__}: {exc}); "
+            "give a mesh file trimesh reads (OBJ, STL, PLY, OFF, GLB)"
+        ) from None
+    if not isinstance(raw, trimesh.Trimesh):
+        raise MeshError(f"{path} holds no triangle mesh; give a file with triangle faces")
+    return raw
+
+
+def _checked_mesh(raw: trimesh.Trimesh, where: str) -> trimesh.Trimesh:
+    """Reject empty or non-finite meshes, then apply trimesh's default processing."""
+    vertices = np.asarray(raw.vertices, dtype=float)
+    faces = np.asarray(raw.faces)
+    if len(faces) == 0 or faces.ndim != 2 or faces.shape[1] != 3:
+        raise MeshError(f"{where} holds no triangle faces; give a file with a triangle mesh")
+    if not np.all(np.isfinite(vertices)):
+        bad = int(np.count_nonzero(~np.all(np.isfinite(vertices), axis=1)))
+        raise MeshError(
+            f"{where} has {bad} vertices with NaN or infinite coordinates; repair or re-export it"
+        )
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise MeshError(f"{where} has faces that index missing vertices; repair or re-export it")
+    mesh = trimesh.Trimesh(vertices, faces, process=True)
+    if len(mesh.faces) != len(faces):  # the face order contract would break
+        raise MeshError(f"{where}: processing changed the number of faces; repair the mesh first")
+    return mesh
+
+
+def load_surface(
+    mesh_or_path,
+    *,
+    torque_length: float | None = None,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> ContactSurface:
+    """Load a mesh and build its contact surface.
+
+    Parameters
+    ----------
+    mesh_or_path : str, pathlib.Path or trimesh.Trimesh
+        A mesh file trimesh reads, or a mesh (its faces are used in their order).
+    torque_length : float, metres, optional
+        Torque scale lambda; default the largest distance from the reference point to a vertex.
+    tolerances : Tolerances
+        Numerical tolerances.
+
+    Returns
+    -------
+    ContactSurface
+
+    Raises
+    ------
+    MeshError
+        Missing or unreadable file, no triangle faces, NaN or infinite coordinates, no
+        non-degenerate face, or a watertight mesh of zero volume.
+    ParameterError
+        ``torque_length`` not a positive finite number.
+
+    Warns
+    -----
+    MeshWarning
+        The mesh is not watertight (centre of mass and normal orientation are estimates), or a
+        watertight mesh with inverted winding was re-oriented.
+    """
+    path = sha = None
+    if isinstance(mesh_or_path, trimesh.Trimesh):
+        mesh = _checked_mesh(mesh_or_path, "the mesh")
+    elif isinstance(mesh_or_path, str | Path):
+        path = Path(mesh_or_path)
+        mesh = _checked_mesh(_read_mesh(path), str(path))
+        sha = _file_sha256(path)
+    else:
+        raise MeshError(
+            f"mesh_or_path must be a file path or a trimesh.Trimesh; got {type(mesh_or_path).__name__}"
+        )
+    where = str(path) if path else "the mesh"
+    notes = []
+
+    areas = mesh.area_faces
+    mean_area = float(areas.mean()) if len(areas) else 0.0
+    valid = areas > tolerances.degenerate_area * mean_area
+    if mean_area <= 0 or not valid.any():
+        raise MeshError(f"{where} has no face of non-zero area; it is degenerate")
+
+    scale = float(np.linalg.norm(mesh.extents))
+    normals = -np.asarray(mesh.face_normals, dtype=float)
+    watertight = bool(mesh.is_watertight)
+    if watertight:
+        volume = float(mesh.volume)
+        if abs(volume) <= 1e-9 * scale**3:
+            raise MeshError(f"{where} encloses zero volume; give a solid object")
+        if volume < 0:
+            normals = -normals
+            notes.append("watertight mesh had inverted winding; normals were re-oriented")
+        reference = np.asarray(mesh.center_mass, dtype=float)
+    else:
+        reference = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
+        notes.append(
+            "mesh is not watertight: the reference point is the surface centroid, not the centre "
+            "of mass, and inward normals follow the file's winding"
+        )
+    normals[~valid] = 0.0
+
+    if torque_length is None:
+        torque_length = float(np.linalg.norm(mesh.vertices - reference, axis=1).max())
+    else:
+        check_range(
+            "torque_length", torque_length, low=0, low_open=True, high=np.inf, high_open=True
+        )
+        torque_length = float(torque_length)
+
+    points = np.asarray(mesh.triangles_center, dtype=float)
+    wrenches = contact_wrenches(points, normals, reference, torque_length)
+    for note in notes:
+        warnings.warn(f"{where}: {note}", MeshWarning, stacklevel=2)
+    return ContactSurface(
+        mesh=mesh,
+        path=str(path) if path else None,
+        sha256=sha,
+        points=points,
+        normals=normals,
+        valid=valid,
+        reference_point=reference,
+        torque_length=torque_length,
+        wrenches=wrenches,
+        adjacency=np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2),
+        watertight=watertight,
+        warnings=tuple(notes),
+    )
