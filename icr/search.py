@@ -60,7 +60,8 @@ def check_admits_force_closure(surface: ContactSurface, tolerances: Tolerances) 
     if not report.admits_force_closure(tolerances):
         raise NearSymmetryError(
             "the object admits no frictionless force-closure grasp: no contact wrench reaches "
-            f"beyond {report.quality_bound:.1e} along [{describe_direction(report.bound_direction)}]"
+            f"beyond {report.quality_bound:.1e} along "
+            f"[{describe_direction(report.bound_direction)}]"
             " (a sphere or a body of revolution cannot be held by frictionless fingers)"
         )
 

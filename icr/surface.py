@@ -205,7 +205,8 @@ def load_surface(
         sha = _file_sha256(path)
     else:
         raise MeshError(
-            f"mesh_or_path must be a file path or a trimesh.Trimesh; got {type(mesh_or_path).__name__}"
+            "mesh_or_path must be a file path or a trimesh.Trimesh; "
+            f"got {type(mesh_or_path).__name__}"
         )
     where = str(path) if path else "the mesh"
     notes = []
