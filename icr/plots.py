@@ -1,0 +1,128 @@
+"""Pictures of a result, drawn headless with matplotlib (Agg).
+
+- :func:`plot_regions`: the object with each region coloured and the grasp points marked, from
+  two opposite viewpoints (the paper's Fig. 6-7, 10, 13).
+- :func:`plot_convergence`: distance ``|PO|`` over Algorithm 1 and quality over Algorithm 2
+  (Fig. 8, 11).
+- :func:`plot_quality_histogram`: qualities of the grasps within the regions against ``Q_r``
+  (Fig. 9, 12).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from mpl_toolkits.mplot3d.art3d import Poly3DCollection
+
+from .result import IcrResult
+from .surface import ContactSurface
+
+_COLOURS = plt.get_cmap("tab10").colors
+_GREY = (0.82, 0.82, 0.82)
+
+
+def _shade(colours, normals, light=(0.3, -0.5, 0.8)):
+    light = np.asarray(light) / np.linalg.norm(light)
+    k = 0.55 + 0.45 * np.abs(-normals @ light)  # inward normals: outward is -n
+    return np.clip(np.asarray(colours) * k[:, None], 0, 1)
+
+
+def plot_regions(surface: ContactSurface, result: IcrResult, path, *, title: str | None = None):
+    """Write a PNG of the object with its regions coloured and the grasp points marked."""
+    tris = surface.mesh.triangles
+    colours = np.tile(_GREY, (len(tris), 1))
+    for i, region in enumerate(result.regions):
+        colours[list(region)] = _COLOURS[i % len(_COLOURS)]
+    shaded = _shade(colours, surface.normals)
+    points = surface.points[list(result.grasp.faces)]
+    normals = surface.normals[list(result.grasp.faces)]
+    lo, hi = surface.mesh.bounds
+    centre, half = (lo + hi) / 2, (hi - lo).max() / 2
+    fig = plt.figure(figsize=(11, 5.5))
+    for k, azim in enumerate((-60, 120)):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        ax.add_collection3d(Poly3DCollection(tris, facecolors=shaded, edgecolors="none"))
+        arrow = 0.25 * half
+        ax.quiver(*(points - normals * arrow).T, *(normals * arrow).T, color="k", linewidth=1.2)
+        for i, region in enumerate(result.regions):  # regions of a few faces stay visible
+            c = surface.points[list(region)]
+            ax.scatter(*c.T, color=_COLOURS[i % len(_COLOURS)], s=10, depthshade=False)
+        ax.scatter(*points.T, color="k", s=14, depthshade=False)
+        for i, p in enumerate(points):
+            ax.text(*(p - normals[i] * arrow * 1.3), str(i), fontsize=8)
+        ax.set(
+            xlim=(centre[0] - half, centre[0] + half),
+            ylim=(centre[1] - half, centre[1] + half),
+            zlim=(centre[2] - half, centre[2] + half),
+            xlabel="x (m)",
+            ylabel="y (m)",
+            zlabel="z (m)",
+        )
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=22, azim=azim)
+        ax.tick_params(labelsize=6)
+    sizes = " ".join(str(s) for s in result.region_sizes)
+    fig.suptitle(
+        title
+        or (
+            f"{Path(result.mesh.get('path') or 'mesh').name}: regions at alpha={result.alpha:g} "
+            f"({result.coverage}), Q={result.quality:.4g}, Q_r={result.min_quality:.4g}\n"
+            f"region sizes {sizes}; {result.n_grasps:,} guaranteed grasps"
+        ),
+        fontsize=10,
+    )
+    if result.warnings:
+        fig.text(0.01, 0.01, "warning: " + result.warnings[-1][:160], fontsize=7, color="firebrick")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_convergence(result: IcrResult, path):
+    """Write a PNG of |PO| over Algorithm 1 and Q over Algorithm 2."""
+    dist = result.history["fc_search_distance"]
+    qual = result.history["optimization_quality"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
+    a1.plot(range(len(dist)), dist, "o-", ms=3)
+    a1.set(xlabel="iteration", ylabel="|PO|", title="Algorithm 1: centroid distance to origin")
+    a2.plot(range(len(qual)), qual, "o-", ms=3, color="tab:green")
+    a2.set(xlabel="iteration", ylabel="Q", title=f"Algorithm 2 ({result.method}): quality")
+    a2.axhline(
+        result.min_quality, color="tab:red", ls="--", lw=1, label=f"Q_r = {result.min_quality:.4g}"
+    )
+    a2.legend(fontsize=8)
+    for a in (a1, a2):
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_quality_histogram(qualities, result: IcrResult, path, *, sampled: bool = False):
+    """Write a PNG histogram of the qualities of grasps within the regions."""
+    q = np.asarray(qualities)
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.hist(q, bins=60, color="tab:blue", alpha=0.85)
+    ax.axvline(
+        result.min_quality, color="tab:red", ls="--", label=f"Q_r = {result.min_quality:.4g}"
+    )
+    ax.axvline(result.quality, color="k", ls=":", label=f"Q = {result.quality:.4g}")
+    what = f"{len(q):,} sampled" if sampled else f"all {len(q):,}"
+    ax.set(
+        xlabel="grasp quality",
+        ylabel="grasps",
+        title=f"Quality of {what} grasps within the regions (min {q.min():.4g})",
+    )
+    ax.title.set_fontsize(9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
