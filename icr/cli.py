@@ -1,4 +1,4 @@
-"""The ``icr`` command line: parse, call the library, print, write files. No algorithm lives here."""
+"""The ``icr`` command line: parse, call the library, print, write files; no algorithm here."""
 
 from __future__ import annotations
 
@@ -25,10 +25,9 @@ def _default_mesh() -> Path:
 def _load(mesh, torque_length):
     from .surface import load_surface
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        surface = load_surface(mesh, torque_length=torque_length)
-    return surface, [str(w.message) for w in caught]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # kept in surface.warnings, printed with the result
+        return load_surface(mesh, torque_length=torque_length)
 
 
 def _summary(p, wall: float) -> str:
@@ -37,7 +36,8 @@ def _summary(p, wall: float) -> str:
     sizes = " ".join(str(n) for n in r.region_sizes)
     lines = [
         f"mesh        {s.path}: {s.n_faces} faces"
-        f" ({'watertight' if s.watertight else 'NOT watertight'}), torque length {s.torque_length:.4g} m",
+        f" ({'watertight' if s.watertight else 'NOT watertight'}),"
+        f" torque length {s.torque_length:.4g} m",
         f"phase 1     force-closure search: {r.iterations['fc_search']} iterations, "
         f"{t['fc_search'] * 1e3:.1f} ms, Q = {r.initial_grasp.quality:.4g}",
         f"phase 2     optimisation ({r.method}): {r.iterations['optimization']} iterations, "
@@ -73,7 +73,7 @@ def cmd_regions(args) -> int:
 
     mesh = Path(args.mesh) if args.mesh else _default_mesh()
     t0 = time.perf_counter()
-    surface, notes = _load(mesh, args.torque_length)
+    surface = _load(mesh, args.torque_length)
     p = run_pipeline(
         surface,
         n_fingers=args.fingers,
