@@ -20,7 +20,7 @@ from .grasp import Grasp
 from .optimize import OptimizationResult, optimize_grasp
 from .pipeline import Pipeline, compute_icr, run_pipeline
 from .quality import grasp_quality, hull_facets, is_force_closure
-from .regions import Regions, compute_regions
+from .regions import Regions, compute_regions, max_face_alpha
 from .result import IcrResult, load_result
 from .search import SearchResult, find_force_closure_grasp
 from .surface import ContactSurface, load_surface
@@ -59,6 +59,7 @@ __all__ = [
     "is_force_closure",
     "load_result",
     "load_surface",
+    "max_face_alpha",
     "optimize_grasp",
     "run_pipeline",
 ]

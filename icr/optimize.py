@@ -108,28 +108,41 @@ def _optimize_simplex(surface, faces, method, rng, max_iterations, tolerances):
 
 
 def _optimize_hull(surface, faces, method, rng, max_iterations, tolerances):
-    """Algorithm 2 for more than seven fingers, with qhull for every candidate hull."""
+    """Algorithm 2 for more than seven fingers, with qhull for every candidate hull.
+
+    A pre-screen skips candidate moves that cannot improve: for any unit ``u`` the new quality
+    is at most the largest ``u . w`` over the new points (the ball of radius ``Q'`` lies in the
+    new hull), and with ``u`` the old facet normals that is cheap to evaluate for every move.
+    """
     w_all = surface.wrenches
     cand = surface.candidates
     facets = hull_facets(w_all[faces], tolerances)
     qualities = [facets.quality]
+    k = len(faces)
     for _ in range(max_iterations):
         jstar = int(np.argmin(facets.distances))
-        q = facets.distances[jstar]
-        threshold = q * (1 + tolerances.improvement)
-        reach = w_all[cand] @ facets.normals[jstar] - q
-        beyond = np.setdiff1d(cand[reach > tolerances.barycentric], faces)
-        order = beyond[rng.permutation(beyond.size)] if method == "first" else beyond
+        threshold = facets.distances[jstar] * (1 + tolerances.improvement)
+        reach = w_all[cand] @ facets.normals.T  # (c, f)
+        beyond = reach[:, jstar] > facets.distances[jstar] + tolerances.barycentric
+        beyond[np.isin(cand, faces)] = False
+        rows = np.flatnonzero(beyond)
+        own = w_all[faces] @ facets.normals.T  # (k, f)
+        pairs = []  # (candidate row, vertex position) that may improve
+        for i in facets.vertices[jstar]:
+            rest = own[np.arange(k) != i].max(axis=0)  # (f,) reach of the points that stay
+            bound = np.maximum(reach[rows], rest[None, :]).min(axis=1)
+            pairs.extend((r, int(i)) for r in rows[bound > threshold])
+        if method == "first":
+            pairs = [pairs[k] for k in rng.permutation(len(pairs))]
         best = (threshold, None, None)
-        for c in order:
-            for i in facets.vertices[jstar]:
-                trial = faces.copy()
-                trial[i] = c
-                f = hull_facets(w_all[trial], tolerances)
-                if f is not None and f.quality > best[0]:
-                    best = (f.quality, trial, f)
-            if method == "first" and best[1] is not None:
-                break
+        for r, i in pairs:
+            trial = faces.copy()
+            trial[i] = cand[r]
+            f = hull_facets(w_all[trial], tolerances)
+            if f is not None and f.quality > best[0]:
+                best = (f.quality, trial, f)
+                if method == "first":
+                    break
         if best[1] is None:
             break
         _, faces, facets = best

@@ -93,6 +93,31 @@ def _grow(seed: int, member: np.ndarray, indptr: np.ndarray, indices: np.ndarray
     return tuple(region)
 
 
+def max_face_alpha(
+    surface: ContactSurface, grasp: Grasp, *, tolerances: Tolerances = DEFAULT_TOLERANCES
+) -> float:
+    """Largest ``alpha`` at which ``coverage="face"`` can keep every grasp face whole.
+
+    A grasp face lies wholly in its zone when each of its vertex wrenches ``w`` has
+    ``a . w >= alpha * Q`` for the zone's normals ``a``; the largest such ``alpha`` over all
+    fingers, capped at 1.
+
+    Raises
+    ------
+    NoForceClosureError
+        ``grasp`` is not force closure.
+    """
+    faces = check_grasp_faces(surface, grasp.faces)
+    facets = hull_facets(surface.wrenches[faces], tolerances)
+    if facets is None or facets.quality <= 0:
+        raise NoForceClosureError(f"grasp {faces.tolist()} is not force closure; it has no regions")
+    reach = surface.vertex_wrenches[faces] @ facets.normals.T  # (k, 3, f)
+    limit = min(
+        reach[i][:, facets.incident(i)].min() / facets.quality for i in range(len(faces))
+    )
+    return float(min(limit, 1.0))
+
+
 def compute_regions(
     surface: ContactSurface,
     grasp: Grasp,
@@ -152,7 +177,7 @@ def compute_regions(
         if coverage == "centroid":
             member[seed] = True  # a . w_i = d_f >= Q >= Q_r: rounding must not drop it
         elif not member[seed]:
-            limit = reach[seed, incident].min() / facets.quality
+            limit = max_face_alpha(surface, grasp, tolerances=tolerances)
             raise RegionError(
                 f"with coverage='face' the face {int(seed)} of finger {i} is not wholly inside "
                 f"its search zone at alpha={alpha}; use alpha <= {math.floor(limit * 1e4) / 1e4}"

@@ -221,7 +221,8 @@ def load_surface(
     normals = -np.asarray(mesh.face_normals, dtype=float)
     watertight = bool(mesh.is_watertight)
     if watertight:
-        volume = float(mesh.volume)
+        with np.errstate(divide="ignore", invalid="ignore"):  # trimesh divides by the volume
+            volume = float(mesh.volume)
         if abs(volume) <= 1e-9 * scale**3:
             raise MeshError(f"{where} encloses zero volume; give a solid object")
         if volume < 0:

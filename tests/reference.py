@@ -1,0 +1,101 @@
+"""Slow references written differently from the library, for the tests to compare against.
+
+- :func:`quality_qhull`: the quality from qhull's facet equations.
+- :func:`quality_exact`: the quality of seven wrenches by enumerating their six-point hyperplanes
+  in exact rational arithmetic (``fractions.Fraction``); returns ``Q**2`` exactly.
+- :func:`quality_bruteforce`: any number of wrenches, every six-point hyperplane that leaves all
+  points on one side is a facet; floating point.
+"""
+
+from __future__ import annotations
+
+import itertools
+from fractions import Fraction
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+
+def quality_qhull(wrenches) -> float:
+    try:
+        hull = ConvexHull(np.asarray(wrenches, dtype=float))
+    except QhullError:
+        return 0.0
+    d = -hull.equations[:, -1]  # unit normals: offset is minus the origin's distance
+    return float(d.min()) if d.min() > 0 else 0.0
+
+
+def _nullvector(rows):
+    """A non-zero rational vector v with rows @ v = 0 (rows: list of lists of Fraction)."""
+    m = [list(r) for r in rows]
+    ncol = len(m[0])
+    pivots, r = [], 0
+    for c in range(ncol):
+        p = next((i for i in range(r, len(m)) if m[i][c] != 0), None)
+        if p is None:
+            continue
+        m[r], m[p] = m[p], m[r]
+        piv = m[r][c]
+        m[r] = [x / piv for x in m[r]]
+        for i in range(len(m)):
+            if i != r and m[i][c] != 0:
+                f = m[i][c]
+                m[i] = [a - f * b for a, b in zip(m[i], m[r], strict=True)]
+        pivots.append(c)
+        r += 1
+    free = [c for c in range(ncol) if c not in pivots]
+    if not free:
+        return None
+    v = [Fraction(0)] * ncol
+    v[free[0]] = Fraction(1)
+    for i, c in enumerate(pivots):
+        v[c] = -m[i][free[0]]
+    return v
+
+
+def quality_exact(wrenches) -> Fraction:
+    """``Q**2`` of seven rational wrenches, exactly; 0 if not force closure."""
+    w = [[Fraction(x) for x in row] for row in wrenches]
+    best = None
+    for skip in range(7):
+        pts = [w[k] for k in range(7) if k != skip]
+        # hyperplane a . x = b through the six points: [p, -1] @ [a, b] = 0
+        v = _nullvector([[*p, Fraction(-1)] for p in pts])
+        if v is None:
+            return Fraction(0)
+        a, b = v[:6], v[6]
+        other = sum(ai * xi for ai, xi in zip(a, w[skip], strict=True)) - b
+        if other == 0:
+            return Fraction(0)  # flat simplex
+        # the origin (value -b) must be strictly on the side of the seventh point
+        if (-b) * other <= 0:
+            return Fraction(0)
+        d2 = b * b / sum(ai * ai for ai in a)
+        best = d2 if best is None else min(best, d2)
+    return best
+
+
+def quality_bruteforce(wrenches) -> float:
+    w = np.asarray(wrenches, dtype=float)
+    best = np.inf
+    found = False
+    for subset in itertools.combinations(range(len(w)), 6):
+        p = w[list(subset)]
+        a = np.linalg.svd(np.hstack([p, -np.ones((6, 1))]))[2][-1]
+        normal, b = a[:6], a[6]
+        scale = np.linalg.norm(normal)
+        if scale < 1e-12:
+            continue
+        normal, b = normal / scale, b / scale
+        side = w @ normal - b
+        if np.all(side <= 1e-12):
+            pass
+        elif np.all(side >= -1e-12):
+            normal, b = -normal, -b
+        else:
+            continue  # points on both sides: not a facet
+        found = True
+        if b <= 0:  # the origin is not strictly inside this facet's half-space
+            return 0.0
+        best = min(best, b)
+    return float(best) if found else 0.0

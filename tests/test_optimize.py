@@ -1,0 +1,72 @@
+"""Algorithm 2: the quality rises to a local optimum that brute force over qhull confirms."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from reference import quality_qhull
+
+import icr
+
+
+def _no_single_replacement_improves(surface, grasp):
+    """Brute force with qhull: no candidate beyond the nearest facet, replacing any of its six
+    vertices, gives a higher quality."""
+    w = surface.wrenches
+    faces = np.array(grasp.faces)
+    facets = icr.hull_facets(w[faces])
+    j = int(np.argmin(facets.distances))
+    normal, q = facets.normals[j], facets.distances[j]
+    beyond = [c for c in surface.candidates if w[c] @ normal > q + 1e-12 and c not in faces]
+    best = 0.0
+    for c in beyond:
+        for i in facets.vertices[j]:
+            trial = faces.copy()
+            trial[i] = c
+            best = max(best, quality_qhull(w[trial]))
+    return best, q
+
+
+@pytest.mark.parametrize("method", ["first", "steepest"])
+def test_reaches_a_local_optimum(model_surface, method):
+    start = icr.find_force_closure_grasp(model_surface, rng=2).grasp
+    r = icr.optimize_grasp(model_surface, start, method=method, rng=2)
+    assert r.qualities[0] == pytest.approx(start.quality)
+    assert np.all(np.diff(r.qualities) > 0), "quality must rise strictly at every step"
+    assert r.iterations == len(r.qualities) - 1
+    np.testing.assert_allclose(
+        r.grasp.quality, quality_qhull(model_surface.wrenches[list(r.grasp.faces)]), atol=1e-12
+    )
+    best, q = _no_single_replacement_improves(model_surface, r.grasp)
+    # improvements smaller than the acceptance threshold (1e-9 relative) do not count
+    assert best <= q * (1 + 1e-9) + 1e-12
+
+
+def test_more_fingers_optimise_with_qhull(box_surface):
+    start = icr.find_force_closure_grasp(box_surface, n_fingers=8, rng=0).grasp
+    r = icr.optimize_grasp(box_surface, start, method="first", rng=0, max_iterations=15)
+    assert np.all(np.diff(r.qualities) > 0)
+    assert r.grasp.quality > start.quality
+    np.testing.assert_allclose(
+        r.grasp.quality, quality_qhull(box_surface.wrenches[list(r.grasp.faces)]), atol=1e-12
+    )
+
+
+def test_same_seed_same_optimum(knight_surface):
+    start = icr.find_force_closure_grasp(knight_surface, rng=4).grasp
+    a = icr.optimize_grasp(knight_surface, start, method="first", rng=4)
+    b = icr.optimize_grasp(knight_surface, start, method="first", rng=4)
+    assert a.grasp == b.grasp and a.qualities == b.qualities
+
+
+def test_rejects_bad_grasps(box_surface):
+    start = icr.find_force_closure_grasp(box_surface, rng=0).grasp
+    with pytest.raises(icr.ParameterError, match="method"):
+        icr.optimize_grasp(box_surface, start, method="newton")
+    not_fc = icr.Grasp(faces=tuple(range(7)), quality=0.0)  # seven faces of one side
+    with pytest.raises(icr.NoForceClosureError, match="not force closure"):
+        icr.optimize_grasp(box_surface, not_fc)
+    with pytest.raises(icr.ParameterError, match="distinct"):
+        icr.optimize_grasp(box_surface, icr.Grasp(faces=(0, 0, 1, 2, 3, 4, 5), quality=0.0))
+    with pytest.raises(icr.ParameterError, match=r"in \[0, 3421\]"):
+        icr.optimize_grasp(box_surface, icr.Grasp(faces=(0, 1, 2, 3, 4, 5, 99999), quality=0.0))

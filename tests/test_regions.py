@@ -1,0 +1,138 @@
+"""Algorithm 3: the guarantee checked independently with qhull, and the regions' structure."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from reference import quality_qhull
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+import icr
+from icr.sampling import region_grasps
+
+N_SAMPLES = 10_000
+# qhull's facet offsets on order-one wrenches carry ~1e-15 rounding: far below any Q_r here
+QHULL_SLACK = 1e-12
+
+
+def _optimum(surface, seed, n_fingers=7, max_iterations=10_000):
+    rng = np.random.default_rng(seed)
+    start = icr.find_force_closure_grasp(surface, n_fingers=n_fingers, rng=rng).grasp
+    return icr.optimize_grasp(surface, start, rng=rng, max_iterations=max_iterations).grasp
+
+
+def _face_alpha(surface, grasp, alpha):
+    return min(alpha, 0.99 * icr.max_face_alpha(surface, grasp))
+
+
+def _sample_points_on_regions(surface, regions, rng, n):
+    """Wrenches of n grasps whose fingers are anywhere on their region's faces: half at random
+    interior points, half at face corners (the extreme points of a face's wrench set)."""
+    fingers = []
+    for region in regions:
+        faces = np.asarray(region)[rng.integers(0, len(region), size=n)]
+        bary = rng.dirichlet(np.ones(3), size=n)
+        corner = np.eye(3)[rng.integers(0, 3, size=n)]
+        bary[: n // 2] = corner[: n // 2]
+        tri = surface.mesh.vertices[surface.mesh.faces[faces]]
+        points = np.einsum("nk,nkd->nd", bary, tri)
+        fingers.append(surface.wrenches_at(points, faces))
+    return np.stack(fingers, axis=1)  # (n, k, 6)
+
+
+@pytest.mark.parametrize("seed", range(3))
+@pytest.mark.parametrize("coverage", ["centroid", "face"])
+def test_every_region_grasp_keeps_min_quality(model_surface, coverage, seed):
+    grasp = _optimum(model_surface, seed)
+    alpha = 0.5 if coverage == "centroid" else _face_alpha(model_surface, grasp, 0.5)
+    reg = icr.compute_regions(model_surface, grasp, alpha=alpha, coverage=coverage)
+    assert reg.min_quality == pytest.approx(alpha * grasp.quality, rel=1e-12)
+    if coverage == "centroid":
+        faces = region_grasps(reg.faces, limit=N_SAMPLES, rng=seed)
+        wrenches = model_surface.wrenches[faces]
+    else:
+        wrenches = _sample_points_on_regions(
+            model_surface, reg.faces, np.random.default_rng(seed), N_SAMPLES
+        )
+    worst = min(quality_qhull(w) for w in wrenches)
+    assert worst >= reg.min_quality - QHULL_SLACK, (worst, reg.min_quality)
+
+
+def test_guarantee_holds_with_more_fingers(box_surface):
+    # qhull-based optimisation is slow (seconds on the box): a few improvements suffice here
+    grasp = _optimum(box_surface, 0, n_fingers=8, max_iterations=6)
+    reg = icr.compute_regions(box_surface, grasp, alpha=0.5)
+    faces = region_grasps(reg.faces, limit=2000, rng=0)
+    worst = min(quality_qhull(box_surface.wrenches[f]) for f in faces)
+    assert worst >= reg.min_quality - QHULL_SLACK
+    assert max(reg.sizes) > 1, "regions of one face each would test nothing"
+
+
+def test_guarantee_at_alpha_one(box_surface):
+    grasp = _optimum(box_surface, 1)
+    reg = icr.compute_regions(box_surface, grasp, alpha=1.0)
+    faces = region_grasps(reg.faces, limit=N_SAMPLES, rng=1)
+    worst = min(quality_qhull(box_surface.wrenches[f]) for f in faces)
+    assert worst >= grasp.quality - QHULL_SLACK
+
+
+def _component_reference(surface, member, seed):
+    """The connected component of seed among member faces, by scipy's labelling."""
+    a = surface.adjacency
+    keep = member[a[:, 0]] & member[a[:, 1]]
+    e = a[keep]
+    n = surface.n_faces
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return set(np.flatnonzero((labels == labels[seed]) & member).tolist())
+
+
+@pytest.mark.parametrize("coverage", ["centroid", "face"])
+def test_regions_are_the_connected_zone_components(knight_surface, coverage):
+    grasp = _optimum(knight_surface, 5)
+    alpha = 0.5 if coverage == "centroid" else _face_alpha(knight_surface, grasp, 0.5)
+    reg = icr.compute_regions(knight_surface, grasp, alpha=alpha, coverage=coverage)
+    for i, region in enumerate(reg.faces):
+        assert region[0] == grasp.faces[i]
+        assert len(set(region)) == len(region)
+        if coverage == "centroid":
+            member = reg.in_zone(i, knight_surface.wrenches)
+            member[grasp.faces[i]] = True
+        else:
+            member = reg.in_zone(i, knight_surface.vertex_wrenches).all(axis=1)
+        assert set(region) == _component_reference(knight_surface, member, grasp.faces[i])
+    flat = [f for r in reg.faces for f in r]
+    assert len(flat) == len(set(flat)), "seven-finger zones are disjoint"
+
+
+def test_regions_nest(box_surface):
+    grasp = _optimum(box_surface, 3)
+    wide = icr.compute_regions(box_surface, grasp, alpha=0.25)
+    mid = icr.compute_regions(box_surface, grasp, alpha=0.5)
+    narrow = icr.compute_regions(box_surface, grasp, alpha=0.5, coverage="face")
+    for w, m, n in zip(wide.faces, mid.faces, narrow.faces, strict=True):
+        assert set(n) <= set(m) <= set(w)
+    assert mid.n_grasps == np.prod(mid.sizes, dtype=object)
+
+
+def test_face_coverage_refuses_an_uncoverable_grasp_face(box_surface):
+    grasp = _optimum(box_surface, 0)
+    limit = icr.max_face_alpha(box_surface, grasp)
+    assert 0 < limit < 1
+    with pytest.raises(icr.RegionError, match="use alpha <="):
+        icr.compute_regions(box_surface, grasp, alpha=min(1.0, limit + 0.02), coverage="face")
+    icr.compute_regions(box_surface, grasp, alpha=0.99 * limit, coverage="face")
+
+
+@pytest.mark.parametrize("alpha", [0.0, -0.5, 1.5, float("nan")])
+def test_alpha_out_of_range(box_surface, alpha):
+    grasp = _optimum(box_surface, 0)
+    with pytest.raises(icr.ParameterError, match=r"alpha must be in \(0, 1\]"):
+        icr.compute_regions(box_surface, grasp, alpha=alpha)
+
+
+def test_unknown_coverage(box_surface):
+    grasp = _optimum(box_surface, 0)
+    with pytest.raises(icr.ParameterError, match="coverage"):
+        icr.compute_regions(box_surface, grasp, coverage="vertex")

@@ -1,0 +1,139 @@
+"""Loading meshes into contact surfaces: the object model of DESIGN.md and every bad input."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import MODELS, shared_mesh
+
+import icr
+
+
+def test_box_object_model(box_surface):
+    s = box_surface
+    assert s.n_faces == 3422 and s.watertight and s.valid.all()
+    # a centred 0.12 x 0.15 x 0.25 box: centre of mass at the origin, lambda = half diagonal
+    np.testing.assert_allclose(s.reference_point, 0.0, atol=1e-12)
+    np.testing.assert_allclose(s.torque_length, 0.5 * np.linalg.norm([0.12, 0.15, 0.25]), rtol=1e-12)
+    # inward normals: from every centroid, a step along the normal enters the box
+    inside = s.points + 1e-4 * s.normals
+    assert np.all(np.abs(inside) < np.array([0.06, 0.075, 0.125]))
+    np.testing.assert_allclose(np.linalg.norm(s.normals, axis=1), 1.0, rtol=1e-12)
+
+
+def test_faces_keep_trimesh_load_order(knight_surface):
+    mesh = trimesh.load(MODELS / "knight.obj", force="mesh")
+    np.testing.assert_array_equal(knight_surface.mesh.faces, mesh.faces)
+    np.testing.assert_allclose(knight_surface.points, mesh.triangles_center)
+    np.testing.assert_allclose(knight_surface.normals, -mesh.face_normals)
+
+
+def test_wrench_convention(knight_surface):
+    s = knight_surface
+    k = 123
+    torque = np.cross(s.points[k] - s.reference_point, s.normals[k]) / s.torque_length
+    np.testing.assert_allclose(s.wrenches[k], np.concatenate([s.normals[k], torque]))
+    assert s.torque_length == pytest.approx(
+        np.linalg.norm(s.mesh.vertices - s.reference_point, axis=1).max()
+    )
+
+
+def test_torque_length_override():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = icr.load_surface(MODELS / "box.obj", torque_length=0.5)
+    assert s.torque_length == 0.5
+    with pytest.raises(icr.ParameterError, match="torque_length"):
+        icr.load_surface(MODELS / "box.obj", torque_length=-1.0)
+    with pytest.raises(icr.ParameterError, match="torque_length"):
+        icr.load_surface(MODELS / "box.obj", torque_length=float("nan"))
+
+
+def test_inverted_winding_is_reoriented_with_a_warning():
+    box = trimesh.creation.box((1, 2, 3))
+    flipped = trimesh.Trimesh(box.vertices, box.faces[:, ::-1], process=False)
+    with pytest.warns(icr.MeshWarning, match="inverted winding"):
+        s = icr.load_surface(flipped)
+    np.testing.assert_allclose(s.normals, -box.face_normals)
+
+
+def test_not_watertight_mesh_works_with_a_warning():
+    path = shared_mesh("robosuite/bottle.obj")
+    with pytest.warns(icr.MeshWarning, match="not watertight"):
+        s = icr.load_surface(path)
+    assert not s.watertight
+    area = s.mesh.area_faces
+    np.testing.assert_allclose(
+        s.reference_point, (s.mesh.triangles_center * area[:, None]).sum(0) / area.sum()
+    )
+
+
+def _write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(icr.MeshError, match="not found"):
+        icr.load_surface(tmp_path / "nope.obj")
+
+
+def test_directory_is_not_a_mesh(tmp_path):
+    with pytest.raises(icr.MeshError, match="not a file"):
+        icr.load_surface(tmp_path)
+
+
+def test_file_without_triangles(tmp_path):
+    with pytest.raises(icr.MeshError, match="no triangle"):
+        icr.load_surface(_write(tmp_path, "junk.obj", "hello world\n"))
+    with pytest.raises(icr.MeshError, match="no triangle"):
+        icr.load_surface(_write(tmp_path, "points.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\n"))
+
+
+def test_unreadable_format(tmp_path):
+    with pytest.raises(icr.MeshError, match="cannot read|no triangle"):
+        icr.load_surface(_write(tmp_path, "mesh.xyz123", "1 2 3\n"))
+
+
+def test_nan_coordinates(tmp_path):
+    text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 nan\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n"
+    with pytest.raises(icr.MeshError, match="NaN or infinite"):
+        icr.load_surface(_write(tmp_path, "nan.obj", text))
+    text = text.replace("nan", "inf")
+    with pytest.raises(icr.MeshError, match="NaN or infinite"):
+        icr.load_surface(_write(tmp_path, "inf.obj", text))
+
+
+def test_zero_volume_mesh(tmp_path):
+    # two triangles back to back: closed, but flat
+    text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n"
+    with pytest.raises(icr.MeshError, match="zero volume"):
+        icr.load_surface(_write(tmp_path, "flat.obj", text))
+
+
+def test_all_faces_degenerate(tmp_path):
+    text = "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\n"
+    with pytest.raises(icr.MeshError, match="degenerate|no triangle"):
+        icr.load_surface(_write(tmp_path, "line.obj", text))
+
+
+def test_not_a_path_or_mesh():
+    with pytest.raises(icr.MeshError, match="file path or a trimesh"):
+        icr.load_surface(42)
+
+
+def test_degenerate_faces_are_never_candidates():
+    box = trimesh.creation.box((1, 2, 3))
+    # a zero-area sliver appended: vertices 0 and 1 and the midpoint of their segment
+    v = np.vstack([box.vertices, (box.vertices[0] + box.vertices[1]) / 2])
+    faces = np.vstack([box.faces, [[0, 1, len(v) - 1]]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = icr.load_surface(trimesh.Trimesh(v, faces, process=False))
+    assert s.n_faces == len(faces)
+    assert not s.valid[-1] and s.valid[:-1].all()
+    assert len(s.candidates) == len(faces) - 1
