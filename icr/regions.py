@@ -112,9 +112,7 @@ def max_face_alpha(
     if facets is None or facets.quality <= 0:
         raise NoForceClosureError(f"grasp {faces.tolist()} is not force closure; it has no regions")
     reach = surface.vertex_wrenches[faces] @ facets.normals.T  # (k, 3, f)
-    limit = min(
-        reach[i][:, facets.incident(i)].min() / facets.quality for i in range(len(faces))
-    )
+    limit = min(reach[i][:, facets.incident(i)].min() / facets.quality for i in range(len(faces)))
     return float(min(limit, 1.0))
 
 

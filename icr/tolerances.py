@@ -26,7 +26,10 @@ class Tolerances:
         so that rounding cannot make it cycle.
     no_closure_quality : float
         If no direction of wrench space has a contact wrench further than this along it, no grasp
-        of the object can be force closure (a sphere: all torques vanish).
+        of the object can be force closure in any meaningful sense (an exact body of revolution:
+        the torque about its axis vanishes). A grasp of quality 1e-5 resists a disturbance of a
+        hundred-thousandth of its grip; the rounding of coordinates written with 8 decimals makes
+        spurious torques of about 6e-7 on a 5 cm cone, which must not pass for a grasp.
     near_symmetry_rms : float
         An object whose contact wrenches have an area-weighted RMS below this along their weakest
         principal direction is nearly rotationally symmetric (see :mod:`icr.symmetry` for the
@@ -40,7 +43,7 @@ class Tolerances:
     simplex_rank: float = 1e-10
     barycentric: float = 1e-12
     improvement: float = 1e-9
-    no_closure_quality: float = 1e-9
+    no_closure_quality: float = 1e-5
     near_symmetry_rms: float = 0.02
     replacement_pivot: float = 1e-9
 

@@ -17,7 +17,9 @@ def test_box_object_model(box_surface):
     assert s.n_faces == 3422 and s.watertight and s.valid.all()
     # a centred 0.12 x 0.15 x 0.25 box: centre of mass at the origin, lambda = half diagonal
     np.testing.assert_allclose(s.reference_point, 0.0, atol=1e-12)
-    np.testing.assert_allclose(s.torque_length, 0.5 * np.linalg.norm([0.12, 0.15, 0.25]), rtol=1e-12)
+    np.testing.assert_allclose(
+        s.torque_length, 0.5 * np.linalg.norm([0.12, 0.15, 0.25]), rtol=1e-12
+    )
     # inward normals: from every centroid, a step along the normal enters the box
     inside = s.points + 1e-4 * s.normals
     assert np.all(np.abs(inside) < np.array([0.06, 0.075, 0.125]))

@@ -1,0 +1,94 @@
+"""The icr-result/1 file: round trip, and a check of it from the file and the mesh alone."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import MODELS
+from scipy.spatial import ConvexHull
+
+import icr
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, seed=5, coverage="face")
+    path = result.save(tmp_path_factory.mktemp("r") / "box.json")
+    return result, path
+
+
+def test_round_trip(saved):
+    result, path = saved
+    assert icr.load_result(path) == result
+
+
+def test_contract_fields(saved):
+    _, path = saved
+    d = json.loads(path.read_text())
+    assert d["schema"] == "icr-result/1"
+    for key in (
+        "mesh",
+        "reference_point",
+        "torque_length",
+        "n_fingers",
+        "alpha",
+        "seed",
+        "coverage",
+        "initial_grasp",
+        "grasp",
+        "min_quality",
+        "regions",
+        "history",
+        "timings_s",
+    ):
+        assert key in d
+    assert d["mesh"]["n_faces"] == 3422
+    assert d["mesh"]["sha256"] == hashlib.sha256((MODELS / "box.obj").read_bytes()).hexdigest()
+    assert set(d["timings_s"]) == {"fc_search", "optimization", "regions"}
+    assert set(d["history"]) == {"fc_search_distance", "optimization_quality"}
+
+
+def test_checkable_without_the_library(saved):
+    """Rebuild the wrenches from the file and the mesh with trimesh and qhull only."""
+    _, path = saved
+    d = json.loads(path.read_text())
+    mesh = trimesh.load(MODELS / "box.obj", force="mesh")
+    c = np.array(d["reference_point"])
+    lam = d["torque_length"]
+
+    def wrench(points, faces):
+        n = -mesh.face_normals[faces]
+        return np.hstack([n, np.cross(points - c, n) / lam])
+
+    def quality(w):
+        return -ConvexHull(w).equations[:, -1].max()
+
+    faces = np.array(d["grasp"]["faces"])
+    np.testing.assert_allclose(
+        quality(wrench(mesh.triangles_center[faces], faces)), d["grasp"]["quality"], atol=1e-12
+    )
+    # face coverage: every corner of every region face; one corner per finger at random
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        picks = [rng.choice(r) for r in d["regions"]]
+        corners = mesh.vertices[mesh.faces[picks, rng.integers(0, 3, size=7)]]
+        assert quality(wrench(corners, np.array(picks))) >= d["min_quality"] - 1e-12
+
+
+def test_bad_result_files(tmp_path):
+    with pytest.raises(icr.ResultFileError, match="not found"):
+        icr.load_result(tmp_path / "missing.json")
+    bad = tmp_path / "bad.json"
+    bad.write_text("{not json")
+    with pytest.raises(icr.ResultFileError, match="not JSON"):
+        icr.load_result(bad)
+    bad.write_text(json.dumps({"schema": "other/2"}))
+    with pytest.raises(icr.ResultFileError, match="icr-result/1"):
+        icr.load_result(bad)
+    bad.write_text(json.dumps({"schema": "icr-result/1", "mesh": {}}))
+    with pytest.raises(icr.ResultFileError, match="lacks the fields"):
+        icr.load_result(bad)
