@@ -81,9 +81,7 @@ def _write(tmp_path, name, text):
     ],
 )
 def test_bad_input_is_one_clear_line(tmp_path, capsys, make_args, message):
-    code, stdout, err = _run(
-        ["regions", *make_args(tmp_path), "--out", tmp_path / "o.json"], capsys
-    )
+    code, _, err = _run(["regions", *make_args(tmp_path), "--out", tmp_path / "o.json"], capsys)
     assert code == 2
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("icr: error: "), err

@@ -1,4 +1,4 @@
-"""Algorithm 1: a force-closure grasp is found, checked by qhull, repeatably; no grasp, no answer."""
+"""Algorithm 1: force closure found, checked by qhull, repeatably; no grasp, no answer."""
 
 from __future__ import annotations
 

@@ -97,7 +97,7 @@ def test_file_without_triangles(tmp_path):
 
 
 def test_unreadable_format(tmp_path):
-    with pytest.raises(icr.MeshError, match="cannot read|no triangle"):
+    with pytest.raises(icr.MeshError, match=r"cannot read .* as a triangle mesh"):
         icr.load_surface(_write(tmp_path, "mesh.xyz123", "1 2 3\n"))
 
 
@@ -119,7 +119,7 @@ def test_zero_volume_mesh(tmp_path):
 
 def test_all_faces_degenerate(tmp_path):
     text = "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\n"
-    with pytest.raises(icr.MeshError, match="degenerate|no triangle"):
+    with pytest.raises(icr.MeshError, match="no face of non-zero area"):
         icr.load_surface(_write(tmp_path, "line.obj", text))
 
 
