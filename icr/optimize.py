@@ -28,7 +28,7 @@ from .quality import hull_facets, replacement_scores, simplex_facets, simplex_in
 from .surface import ContactSurface
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
-METHODS = ("steepest", "first")
+METHODS = ("first", "steepest")
 _FIRST_CHUNK = 32  # first block of candidates scored by the first-improvement rule
 
 
@@ -57,13 +57,12 @@ class OptimizationResult:
     seconds: float
 
 
-def _best_replacement_simplex(inv, affine, cand_pos, faces, method, rng, tolerances):
-    """(candidate position, vertex position, new quality) of the chosen move, or None."""
-    facets = simplex_facets(inv)
+def _best_replacement_simplex(inv, facets, affine, method, rng, tolerances):
+    """(candidate position, vertex position) of the chosen move, or None."""
     jstar = int(np.argmin(facets.distances))
     q = facets.distances[jstar]
     threshold = q * (1 + tolerances.improvement)
-    lam_j = affine @ inv[jstar]
+    lam_j = inv[jstar] @ affine
     beyond = np.flatnonzero(lam_j < -tolerances.barycentric)
     if beyond.size == 0:
         return None
@@ -77,13 +76,13 @@ def _best_replacement_simplex(inv, affine, cand_pos, faces, method, rng, toleran
     start, size = 0, _FIRST_CHUNK if method == "first" else beyond.size
     while start < beyond.size:
         block = beyond[start : start + size]
-        scores = replacement_scores(inv, affine[block] @ inv.T, verts, tolerances)
+        scores = replacement_scores(inv, (inv @ affine[:, block]).T, verts, tolerances)
         best_vert = np.argmax(scores, axis=1)
         best_q = scores[np.arange(block.size), best_vert]
         good = np.flatnonzero(best_q > threshold)
         if good.size:
             k = good[0] if method == "first" else good[np.argmax(best_q[good])]
-            return block[k], int(verts[best_vert[k]]), float(best_q[k])
+            return block[k], int(verts[best_vert[k]])
         start += size
         size *= 2  # improving candidates are rare near the optimum: scan faster
     return None
@@ -92,18 +91,20 @@ def _best_replacement_simplex(inv, affine, cand_pos, faces, method, rng, toleran
 def _optimize_simplex(surface, faces, method, rng, max_iterations, tolerances):
     w_all = surface.wrenches
     cand = surface.candidates
-    affine = np.hstack([w_all[cand], np.ones((len(cand), 1))])
+    affine = surface.candidate_affine  # (7, c)
     inv = simplex_inverse(w_all[faces], tolerances)
-    qualities = [simplex_facets(inv).quality]
+    facets = simplex_facets(inv)
+    qualities = [facets.quality]
     for _ in range(max_iterations):
-        move = _best_replacement_simplex(inv, affine, cand, faces, method, rng, tolerances)
+        move = _best_replacement_simplex(inv, facets, affine, method, rng, tolerances)
         if move is None:
             break
-        c, i, _ = move
+        c, i = move
         faces = faces.copy()
         faces[i] = cand[c]
-        inv = simplex_inverse(w_all[faces], tolerances)
-        qualities.append(simplex_facets(inv).quality)  # recomputed from scratch, no drift
+        inv = simplex_inverse(w_all[faces], tolerances)  # from scratch: no drift
+        facets = simplex_facets(inv)
+        qualities.append(facets.quality)
     return faces, qualities
 
 
@@ -154,7 +155,7 @@ def optimize_grasp(
     surface: ContactSurface,
     grasp: Grasp,
     *,
-    method: str = "steepest",
+    method: str = "first",
     rng=None,
     max_iterations: int = 10000,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
@@ -166,8 +167,9 @@ def optimize_grasp(
     surface : ContactSurface
     grasp : Grasp
         A force-closure grasp, e.g. from :func:`icr.find_force_closure_grasp`.
-    method : {"steepest", "first"}
-        Steepest ascent, or the paper's first improvement in random order.
+    method : {"first", "steepest"}
+        The paper's first improvement in random order (default: it reached the higher quality
+        on the bundled models, see the benchmark), or steepest ascent.
     rng : numpy.random.Generator, int or None
         Candidate order of the first-improvement rule.
     max_iterations : int

@@ -25,6 +25,9 @@ from scipy.spatial import ConvexHull, QhullError
 
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
+_SIMPLEX_FACETS = np.array([[i for i in range(7) if i != j] for j in range(7)])
+_SIMPLEX_FACETS.flags.writeable = False
+
 
 @dataclass(frozen=True)
 class HullFacets:
@@ -84,8 +87,7 @@ def simplex_facets(inverse: np.ndarray) -> HullFacets:
     g = inverse[:, :6]
     h = inverse[:, 6]
     norms = np.linalg.norm(g, axis=1)
-    verts = np.array([[i for i in range(7) if i != j] for j in range(7)])
-    return HullFacets(normals=-g / norms[:, None], distances=h / norms, vertices=verts)
+    return HullFacets(normals=-g / norms[:, None], distances=h / norms, vertices=_SIMPLEX_FACETS)
 
 
 def hull_facets(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> HullFacets | None:

@@ -101,7 +101,7 @@ def _first_unvisited(faces, rpos, pool_faces, new_dist, pivot, dist, visited, or
 def _search_simplex(surface, rng, max_iterations, tolerances):
     w_all = surface.wrenches
     cand = surface.candidates
-    affine = np.hstack([w_all[cand], np.ones((len(cand), 1))])
+    affine = surface.candidate_affine  # (7, c)
     position = np.full(surface.n_faces, -1)
     position[cand] = np.arange(len(cand))
     visited: set[frozenset] = set()
@@ -120,20 +120,21 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
             break
         critical = h <= tolerances.barycentric
         replaceable = np.flatnonzero(~critical)
-        lam = affine @ inv.T  # barycentric coordinates of every candidate
+        lam = inv @ affine  # (7, c) barycentric coordinates of every candidate
         # beyond the origin w.r.t. the hyperplane through it parallel to each critical facet:
         # g_j . w < 0, i.e. lambda_j(w) < h_j
-        beyond = np.all(lam[:, critical] < h[critical], axis=1)
+        beyond = np.all(lam[critical] < h[critical, None], axis=0)
         beyond[position[faces]] = False
         pool = np.flatnonzero(beyond)
         if pool.size == 0:  # no oriented candidate: any other face may serve
             pool = np.setdiff1d(np.arange(len(cand)), position[faces])
-        cw = w_all[cand[pool]]
-        rw = w_all[faces[replaceable]]
-        d2 = (rw**2).sum(axis=1)[None, :] - 2 * cw @ rw.T  # |c - r|^2 up to a per-row constant
-        rpos = replaceable[np.argmin(d2, axis=1)]
-        pivot = np.abs(lam[pool, rpos]) > tolerances.replacement_pivot
-        new_dist = np.linalg.norm(centroid + (cw - w_all[faces[rpos]]) / 7, axis=1)
+        cw = affine[:6, pool]  # (6, p)
+        rw = w_all[faces[replaceable]]  # (r, 6)
+        d2 = (rw**2).sum(axis=1)[:, None] - 2 * rw @ cw  # |c - r|^2 up to a per-column constant
+        rpos = replaceable[np.argmin(d2, axis=0)]
+        pivot = np.abs(lam[rpos, pool]) > tolerances.replacement_pivot
+        step = (cw - w_all[faces[rpos]].T) / 7
+        new_dist = np.sqrt(((centroid[:, None] + step) ** 2).sum(axis=0))
         chosen = _first_unvisited(
             faces, rpos, cand[pool], new_dist, pivot, dist, visited, rng.permutation(pool.size)
         )

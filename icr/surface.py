@@ -78,6 +78,17 @@ class ContactSurface:
         return np.flatnonzero(self.valid)
 
     @cached_property
+    def candidate_affine(self) -> np.ndarray:
+        """``[w; 1]`` of every candidate as columns, ``(7, c) float``, C-contiguous.
+
+        Stored transposed on purpose: ``B @ candidate_affine`` (7x7 by 7xc) runs an order of
+        magnitude faster in BLAS than the row layout's ``A @ B.T``, and Algorithms 1 and 2 do it
+        at every iteration.
+        """
+        w = self.wrenches[self.candidates]
+        return np.ascontiguousarray(np.vstack([w.T, np.ones(len(w))]))
+
+    @cached_property
     def vertex_wrenches(self) -> np.ndarray:
         """Wrench of each face's three vertices with the face's normal, ``(n, 3, 6) float``.
 

@@ -74,14 +74,14 @@ class SymmetryReport:
 def assess_symmetry(surface: ContactSurface) -> SymmetryReport:
     """Quality bound and weakest direction of a surface's candidate wrenches."""
     cand = surface.candidates
-    w = surface.wrenches[cand]
+    w = surface.candidate_affine[:6]  # (6, c)
     area = surface.mesh.area_faces[cand]
     # principal directions from the 6x6 weighted Gram matrix: one pass over the faces
-    eigval, eigvec = np.linalg.eigh((w * area[:, None]).T @ w)
+    eigval, eigvec = np.linalg.eigh((w * area[None, :]) @ w.T)
     sv = np.sqrt(np.maximum(eigval[::-1], 0.0))
     vt = eigvec[:, ::-1].T
     directions = np.vstack([vt, -vt, np.eye(6), -np.eye(6)])
-    reach = (w @ directions.T).max(axis=0)
+    reach = (directions @ w).max(axis=1)
     k = int(np.argmin(reach))
     return SymmetryReport(
         quality_bound=float(max(reach[k], 0.0)),
