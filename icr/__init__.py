@@ -19,8 +19,8 @@ from .errors import (
 from .grasp import Grasp
 from .optimize import OptimizationResult, optimize_grasp
 from .pipeline import Pipeline, compute_icr, run_pipeline
-from .quality import grasp_quality, hull_facets, is_force_closure
-from .regions import Regions, compute_regions, max_face_alpha
+from .quality import face_quality, grasp_quality, hull_facets, is_force_closure
+from .regions import Regions, compute_regions
 from .result import IcrResult, load_result
 from .search import SearchResult, find_force_closure_grasp
 from .surface import ContactSurface, load_surface
@@ -53,13 +53,13 @@ __all__ = [
     "compute_icr",
     "compute_regions",
     "contact_wrenches",
+    "face_quality",
     "find_force_closure_grasp",
     "grasp_quality",
     "hull_facets",
     "is_force_closure",
     "load_result",
     "load_surface",
-    "max_face_alpha",
     "optimize_grasp",
     "run_pipeline",
 ]

@@ -41,8 +41,9 @@ def _summary(p, wall: float) -> str:
         f"phase 1     force-closure search: {r.iterations['fc_search']} iterations, "
         f"{t['fc_search'] * 1e3:.1f} ms, Q = {r.initial_grasp.quality:.4g}",
         f"phase 2     optimisation ({r.method}): {r.iterations['optimization']} iterations, "
-        f"{t['optimization'] * 1e3:.1f} ms, Q = {r.quality:.4g} "
-        f"(improvement x{r.improvement_factor:.1f})",
+        f"{t['optimization'] * 1e3:.1f} ms, Q = {r.grasp.quality:.4g} "
+        f"(improvement x{r.improvement_factor:.1f})"
+        + (f", face quality {r.grasp.face_quality:.4g}" if r.coverage == "face" else ""),
         f"phase 3     regions ({r.coverage}, alpha = {r.alpha:g}): "
         f"{t['regions'] * 1e3:.1f} ms, Q_r = {r.min_quality:.4g}",
         f"regions     faces per finger: {sizes}",

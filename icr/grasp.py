@@ -20,10 +20,15 @@ class Grasp:
     quality : float
         Distance from the origin to the nearest facet of the hull of the primitive wrenches in the
         scaled wrench space; 0 when the grasp is not force closure.
+    face_quality : float or None
+        Quality guaranteed wherever on its faces each finger touches
+        (:func:`icr.quality.face_quality`); set when the grasp was optimised for
+        ``coverage="face"``.
     """
 
     faces: tuple[int, ...]
     quality: float
+    face_quality: float | None = None
 
     @property
     def n_fingers(self) -> int:

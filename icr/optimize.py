@@ -24,12 +24,21 @@ import numpy as np
 
 from .errors import NoForceClosureError, ParameterError, check_range
 from .grasp import Grasp, as_rng
-from .quality import hull_facets, replacement_scores, simplex_facets, simplex_inverse
+from .quality import (
+    face_quality,
+    face_replacement_scores,
+    hull_facets,
+    replacement_scores,
+    simplex_facets,
+    simplex_inverse,
+)
 from .surface import ContactSurface
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 METHODS = ("first", "steepest")
+COVERAGES = ("centroid", "face")
 _FIRST_CHUNK = 32  # first block of candidates scored by the first-improvement rule
+_FULL_CHUNK = 4096  # largest block scored at once (bounds memory)
 
 
 @dataclass(frozen=True)
@@ -43,7 +52,8 @@ class OptimizationResult:
     iterations : int
         Improvements made.
     qualities : tuple of float
-        Quality before the first and after each improvement (increasing).
+        The maximised quality (centroid or face quality) before the first and after each
+        improvement (increasing).
     method : str
         ``"steepest"`` or ``"first"``.
     seconds : float
@@ -58,7 +68,7 @@ class OptimizationResult:
 
 
 def _best_replacement_simplex(inv, facets, affine, method, rng, tolerances):
-    """(candidate position, vertex position) of the chosen move, or None."""
+    """(candidate position, vertex position) of the move chosen for the centroid quality."""
     jstar = int(np.argmin(facets.distances))
     q = facets.distances[jstar]
     threshold = q * (1 + tolerances.improvement)
@@ -71,32 +81,94 @@ def _best_replacement_simplex(inv, facets, affine, method, rng, tolerances):
     verts = np.array([i for i in range(7) if i != jstar and facets.distances[i] > threshold])
     if verts.size == 0:
         return None
+
+    def score(block):
+        return replacement_scores(inv, (inv @ affine[:, block]).T, verts, tolerances)
+
+    return _scan(beyond, score, verts, threshold, method, rng)
+
+
+def _scan(pool, score, verts, threshold, method, rng):
+    """Score candidate blocks; the first improving candidate in random order ("first") or the
+    best of all ("steepest"). Returns (candidate position, vertex position) or None."""
     if method == "first":
-        beyond = beyond[rng.permutation(beyond.size)]
-    start, size = 0, _FIRST_CHUNK if method == "first" else beyond.size
-    while start < beyond.size:
-        block = beyond[start : start + size]
-        scores = replacement_scores(inv, (inv @ affine[:, block]).T, verts, tolerances)
+        pool = pool[rng.permutation(pool.size)]
+    start, size = 0, _FIRST_CHUNK if method == "first" else _FULL_CHUNK
+    best = (threshold, None)
+    while start < pool.size:
+        block = pool[start : start + size]
+        scores = score(block)
         best_vert = np.argmax(scores, axis=1)
         best_q = scores[np.arange(block.size), best_vert]
-        good = np.flatnonzero(best_q > threshold)
+        good = np.flatnonzero(best_q > best[0])
         if good.size:
             k = good[0] if method == "first" else good[np.argmax(best_q[good])]
-            return block[k], int(verts[best_vert[k]])
+            best = (best_q[k], (int(block[k]), int(verts[best_vert[k]])))
+            if method == "first":
+                break
         start += size
-        size *= 2  # improving candidates are rare near the optimum: scan faster
-    return None
+        if method == "first":
+            size = min(2 * size, _FULL_CHUNK)  # improving candidates are rare near the optimum
+    return best[1]
 
 
-def _optimize_simplex(surface, faces, method, rng, max_iterations, tolerances):
+def _face_state(inv, facets, surface, faces):
+    """Face quality of the current grasp, and the excess E_j of its faces' vertex wrenches."""
+    cols = (3 * faces[:, None] + np.arange(3)).ravel()
+    excess = inv[:, 6][:, None] - inv @ surface.vertex_affine[:, cols]  # (7, 21)
+    owner = np.repeat(np.arange(7), 3)
+    norms = np.linalg.norm(inv[:, :6], axis=1)
+    dist = excess / norms[:, None]  # outward distances a_j . w_v
+    dist[np.arange(7)[:, None] == owner[None, :]] = np.inf
+    flat = int(np.argmin(dist))
+    return float(dist.flat[flat]), excess, owner, flat // dist.shape[1]
+
+
+def _best_face_replacement(inv, facets, surface, faces, method, rng, tolerances):
+    """(candidate position, vertex position) of the move chosen for the face quality."""
+    qf, excess, owner, jstar = _face_state(inv, facets, surface, faces)
+    threshold = qf + tolerances.improvement * max(abs(qf), 1e-12)
+    # the facet opposite i survives replacing i, with its terms over the other fingers' faces
+    norms = np.linalg.norm(inv[:, :6], axis=1)
+    kept = [(excess[i, owner != i] / norms[i]).min() for i in range(7)]
+    verts = np.array([i for i in range(7) if i != jstar and kept[i] > threshold])
+    if verts.size == 0:
+        return None
+    cand = surface.candidates
+    pool = np.flatnonzero(~np.isin(cand, faces))
+    affine = surface.candidate_affine
+
+    def score(block):
+        cols = (3 * cand[block][:, None] + np.arange(3)).ravel()
+        cexcess = inv[:, 6][:, None] - inv @ surface.vertex_affine[:, cols]  # (7, 3b)
+        cexcess = cexcess.reshape(7, len(block), 3).transpose(1, 0, 2)
+        coords = (inv @ affine[:, block]).T
+        return face_replacement_scores(
+            inv, coords, excess, owner, cexcess, verts, threshold, tolerances
+        )
+
+    return _scan(pool, score, verts, threshold, method, rng)
+
+
+def _optimize_simplex(surface, faces, method, rng, max_iterations, coverage, tolerances):
     w_all = surface.wrenches
     cand = surface.candidates
-    affine = surface.candidate_affine  # (7, c)
     inv = simplex_inverse(w_all[faces], tolerances)
     facets = simplex_facets(inv)
-    qualities = [facets.quality]
+
+    def objective():
+        if coverage == "face":
+            return _face_state(inv, facets, surface, faces)[0]
+        return facets.quality
+
+    qualities = [objective()]
     for _ in range(max_iterations):
-        move = _best_replacement_simplex(inv, facets, affine, method, rng, tolerances)
+        if coverage == "face":
+            move = _best_face_replacement(inv, facets, surface, faces, method, rng, tolerances)
+        else:
+            move = _best_replacement_simplex(
+                inv, facets, surface.candidate_affine, method, rng, tolerances
+            )
         if move is None:
             break
         c, i = move
@@ -104,27 +176,47 @@ def _optimize_simplex(surface, faces, method, rng, max_iterations, tolerances):
         faces[i] = cand[c]
         inv = simplex_inverse(w_all[faces], tolerances)  # from scratch: no drift
         facets = simplex_facets(inv)
-        qualities.append(facets.quality)
+        qualities.append(objective())
     return faces, qualities
 
 
-def _optimize_hull(surface, faces, method, rng, max_iterations, tolerances):
+def _hull_objective(facets, surface, faces, coverage):
+    """(objective, limiting facet) for the qhull path: the nearest facet, or for face coverage
+    the facet that attains the face quality."""
+    if coverage == "centroid":
+        j = int(np.argmin(facets.distances))
+        return facets.distances[j], j
+    reach = surface.vertex_wrenches[faces] @ facets.normals.T  # (k, 3, f)
+    best = (np.inf, 0)
+    for k in range(len(faces)):
+        inc = facets.incident(k)
+        vals = reach[k][:, inc].min(axis=0)
+        j = int(np.argmin(vals))
+        if vals[j] < best[0]:
+            best = (float(vals[j]), int(inc[j]))
+    return best
+
+
+def _optimize_hull(surface, faces, method, rng, max_iterations, coverage, tolerances):
     """Algorithm 2 for more than seven fingers, with qhull for every candidate hull.
 
     A pre-screen skips candidate moves that cannot improve: for any unit ``u`` the new quality
-    is at most the largest ``u . w`` over the new points (the ball of radius ``Q'`` lies in the
-    new hull), and with ``u`` the old facet normals that is cheap to evaluate for every move.
+    (and so the face quality, never larger) is at most the largest ``u . w`` over the new
+    points, and with ``u`` the old facet normals that is cheap to evaluate for every move.
     """
     w_all = surface.wrenches
     cand = surface.candidates
     facets = hull_facets(w_all[faces], tolerances)
-    qualities = [facets.quality]
+    value, jstar = _hull_objective(facets, surface, faces, coverage)
+    qualities = [value]
     k = len(faces)
     for _ in range(max_iterations):
-        jstar = int(np.argmin(facets.distances))
-        threshold = facets.distances[jstar] * (1 + tolerances.improvement)
+        threshold = value + tolerances.improvement * max(abs(value), 1e-12)
         reach = w_all[cand] @ facets.normals.T  # (c, f)
-        beyond = reach[:, jstar] > facets.distances[jstar] + tolerances.barycentric
+        if coverage == "centroid":  # the paper: candidates beyond the nearest facet
+            beyond = reach[:, jstar] > facets.distances[jstar] + tolerances.barycentric
+        else:
+            beyond = np.ones(len(cand), dtype=bool)
         beyond[np.isin(cand, faces)] = False
         rows = np.flatnonzero(beyond)
         own = w_all[faces] @ facets.normals.T  # (k, f)
@@ -135,19 +227,22 @@ def _optimize_hull(surface, faces, method, rng, max_iterations, tolerances):
             pairs.extend((r, int(i)) for r in rows[bound > threshold])
         if method == "first":
             pairs = [pairs[k] for k in rng.permutation(len(pairs))]
-        best = (threshold, None, None)
+        best = (threshold, None, None, None)
         for r, i in pairs:
             trial = faces.copy()
             trial[i] = cand[r]
             f = hull_facets(w_all[trial], tolerances)
-            if f is not None and f.quality > best[0]:
-                best = (f.quality, trial, f)
+            if f is None or f.quality <= 0:
+                continue
+            v, j = _hull_objective(f, surface, trial, coverage)
+            if v > best[0]:
+                best = (v, trial, f, j)
                 if method == "first":
                     break
         if best[1] is None:
             break
-        _, faces, facets = best
-        qualities.append(facets.quality)
+        value, faces, facets, jstar = best
+        qualities.append(value)
     return faces, qualities
 
 
@@ -156,6 +251,7 @@ def optimize_grasp(
     grasp: Grasp,
     *,
     method: str = "first",
+    coverage: str = "centroid",
     rng=None,
     max_iterations: int = 10000,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
@@ -170,6 +266,10 @@ def optimize_grasp(
     method : {"first", "steepest"}
         The paper's first improvement in random order (default: it reached the higher quality
         on the bundled models, see the benchmark), or steepest ascent.
+    coverage : {"centroid", "face"}
+        What is maximised: the quality of the face centroids (the paper), or the face quality,
+        guaranteed wherever on its faces each finger touches (:func:`icr.quality.face_quality`),
+        which is what regions with ``coverage="face"`` are built on.
     rng : numpy.random.Generator, int or None
         Candidate order of the first-improvement rule.
     max_iterations : int
@@ -198,10 +298,14 @@ def optimize_grasp(
         raise NoForceClosureError(
             f"grasp {list(grasp.faces)} is not force closure; nothing to improve"
         )
+    if coverage not in COVERAGES:
+        raise ParameterError(f"coverage must be one of {COVERAGES}; got {coverage!r}")
     run = _optimize_simplex if len(faces) == 7 else _optimize_hull
-    faces, qualities = run(surface, faces, method, rng, max_iterations, tolerances)
+    faces, qualities = run(surface, faces, method, rng, max_iterations, coverage, tolerances)
+    final = hull_facets(surface.wrenches[faces], tolerances)
+    face_q = face_quality(final, surface.vertex_wrenches[faces]) if coverage == "face" else None
     return OptimizationResult(
-        grasp=Grasp(faces=tuple(int(f) for f in faces), quality=float(qualities[-1])),
+        grasp=Grasp(faces=tuple(int(f) for f in faces), quality=final.quality, face_quality=face_q),
         iterations=len(qualities) - 1,
         qualities=tuple(float(q) for q in qualities),
         method=method,

@@ -51,7 +51,9 @@ def run_pipeline(
         raise ParameterError(f"coverage must be one of {COVERAGES}; got {coverage!r}")
     rng = as_rng(seed)
     search = find_force_closure_grasp(surface, n_fingers=n_fingers, rng=rng, tolerances=tolerances)
-    opt = optimize_grasp(surface, search.grasp, method=method, rng=rng, tolerances=tolerances)
+    opt = optimize_grasp(
+        surface, search.grasp, method=method, coverage=coverage, rng=rng, tolerances=tolerances
+    )
     regions = compute_regions(
         surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
     )

@@ -202,3 +202,101 @@ def simplex_qualities(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> 
 def _inverse_or_identity(m, tolerances):
     inv = simplex_inverse(m[:6].T, tolerances)
     return np.full((7, 7), np.inf) if inv is None else inv
+
+
+def face_quality(facets: HullFacets, vertex_wrenches) -> float:
+    """Quality guaranteed for any contact points on a grasp's faces (``coverage="face"``).
+
+    By the zone argument of :mod:`icr.regions`, a grasp whose finger ``k`` touches anywhere on
+    its face keeps quality at least ``min a_f . w`` over the face's vertex wrenches ``w`` and the
+    facets ``f`` that contain finger ``k`` (the face's wrenches are the convex hull of its
+    vertex wrenches). At most the centroid quality; negative when a face is too large for any
+    guarantee.
+
+    Parameters
+    ----------
+    facets : HullFacets
+        Facets of the hull of the grasp's centroid wrenches.
+    vertex_wrenches : (k, 3, 6) float
+        Wrenches of each grasp face's three vertices with the face's normal.
+    """
+    reach = np.asarray(vertex_wrenches) @ facets.normals.T  # (k, 3, f)
+    return float(min(reach[k][:, facets.incident(k)].min() for k in range(len(reach))))
+
+
+def face_replacement_scores(
+    inverse,
+    coords,
+    vertex_excess,
+    owner,
+    cand_excess,
+    replace,
+    threshold=-np.inf,
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+):
+    """Face quality of the simplices obtained by replacing one vertex by each of many candidates.
+
+    With ``E_j(x) = h_j - lambda_j(x)``, the outward facet distance of a wrench ``x`` is
+    ``a_j . x = E_j(x) / |g_j|``; after replacing vertex ``i`` by a candidate of coordinates
+    ``z`` it is ``(E_j(x) - (z_j / z_i) E_i(x)) / |g'_j|`` (``E_i(x) / z_i / |g'_i|`` for
+    ``j = i``), by the same rank-one update as :func:`replacement_scores`.
+
+    Parameters
+    ----------
+    inverse : (7, 7) float
+        Barycentric matrix of the current (centroid) simplex.
+    coords : (c, 7) float
+        Barycentric coordinates of the candidates' centroid wrenches.
+    vertex_excess : (7, m) float
+        ``E_j`` of the current grasp faces' vertex wrenches.
+    owner : (m,) int
+        Finger (0..6) of each of those vertices.
+    cand_excess : (c, 7, 3) float
+        ``E_j`` of each candidate face's three vertex wrenches.
+    replace : (r,) int
+        Positions that each candidate may replace.
+    threshold : float
+        Moves whose cheap upper bound (the new centroid quality, and the candidate face's own
+        terms) does not exceed this are not scored in full and get ``-inf``.
+
+    Returns
+    -------
+    face_quality : (c, r) float
+        ``-inf`` where the new simplex is not force closure, is degenerate, or was pre-screened.
+    """
+    replace = np.atleast_1d(np.asarray(replace, dtype=int))
+    h = inverse[:, 6]
+    g = inverse[:, :6]
+    gram = g @ g.T
+    out = np.full((len(coords), len(replace)), -np.inf)
+    rows = np.arange(7)
+    for col, i in enumerate(replace):
+        zi = coords[:, i]
+        ok = zi > tolerances.replacement_pivot
+        zi = np.where(ok, zi, 1.0)
+        r = coords / zi[:, None]  # (c, 7)
+        r[:, i] = 0.0
+        new_h = h[None, :] - r * h[i]
+        new_h[:, i] = h[i] / zi
+        ok &= np.all(new_h > tolerances.barycentric, axis=1)
+        g2 = gram.diagonal()[None, :] - 2 * r * gram[i][None, :] + r**2 * gram[i, i]
+        g2[:, i] = gram[i, i] / zi**2
+        inv_norm = 1.0 / np.sqrt(np.maximum(g2, 1e-300))  # (c, 7)
+        # cheap bound: the new centroid quality and the candidate face's own vertex terms
+        numc = cand_excess - r[:, :, None] * cand_excess[:, i, None, :]  # (c, 7, 3)
+        numc[:, i, :] = np.inf  # the new face is finger i: facet i does not contain it
+        bound = np.minimum(
+            (numc * inv_norm[:, :, None]).min(axis=(1, 2)), (new_h * inv_norm).min(axis=1)
+        )
+        live = np.flatnonzero(ok & (bound > threshold))
+        if live.size == 0:
+            continue
+        keep = owner != i
+        ev = vertex_excess[:, keep]  # (7, m')
+        rl = r[live]
+        num = ev[None, :, :] - rl[:, :, None] * ev[i][None, None, :]  # (l, 7, m')
+        num[:, i, :] = ev[i][None, :] / zi[live, None]
+        num[:, rows[:, None] == owner[keep][None, :]] = np.inf  # facet j lacks finger j
+        worst = np.minimum((num * inv_norm[live, :, None]).min(axis=(1, 2)), bound[live])
+        out[live, col] = np.where(np.isfinite(worst), worst, -np.inf)
+    return out

@@ -44,6 +44,8 @@ class Regions:
         Face indices of each finger's region, in breadth-first order from the grasp face.
     min_quality : float
         ``Q_r = alpha * Q``: every grasp with one contact in each region has at least this quality.
+        ``Q`` is the grasp's quality, or with ``coverage="face"`` its face quality (guaranteed
+        wherever on its faces each finger touches, :func:`icr.quality.face_quality`).
     alpha : float
         Fraction of the grasp's quality that is guaranteed.
     coverage : str
@@ -93,29 +95,6 @@ def _grow(seed: int, member: np.ndarray, indptr: np.ndarray, indices: np.ndarray
     return tuple(region)
 
 
-def max_face_alpha(
-    surface: ContactSurface, grasp: Grasp, *, tolerances: Tolerances = DEFAULT_TOLERANCES
-) -> float:
-    """Largest ``alpha`` at which ``coverage="face"`` can keep every grasp face whole.
-
-    A grasp face lies wholly in its zone when each of its vertex wrenches ``w`` has
-    ``a . w >= alpha * Q`` for the zone's normals ``a``; the largest such ``alpha`` over all
-    fingers, capped at 1.
-
-    Raises
-    ------
-    NoForceClosureError
-        ``grasp`` is not force closure.
-    """
-    faces = check_grasp_faces(surface, grasp.faces)
-    facets = hull_facets(surface.wrenches[faces], tolerances)
-    if facets is None or facets.quality <= 0:
-        raise NoForceClosureError(f"grasp {faces.tolist()} is not force closure; it has no regions")
-    reach = surface.vertex_wrenches[faces] @ facets.normals.T  # (k, 3, f)
-    limit = min(reach[i][:, facets.incident(i)].min() / facets.quality for i in range(len(faces)))
-    return float(min(limit, 1.0))
-
-
 def compute_regions(
     surface: ContactSurface,
     grasp: Grasp,
@@ -147,8 +126,8 @@ def compute_regions(
     NoForceClosureError
         ``grasp`` is not force closure.
     RegionError
-        With ``coverage="face"``, a grasp face is not wholly inside its zone at this ``alpha``
-        (the message gives the largest ``alpha`` that works).
+        With ``coverage="face"``, the grasp's face quality is not positive: its faces are too
+        large for a guarantee at every point (optimise it with ``coverage="face"``).
     """
     t0 = time.perf_counter()
     check_range("alpha", alpha, low=0, low_open=True, high=1)
@@ -158,7 +137,6 @@ def compute_regions(
     facets = hull_facets(surface.wrenches[faces], tolerances)
     if facets is None or facets.quality <= 0:
         raise NoForceClosureError(f"grasp {faces.tolist()} is not force closure; it has no regions")
-    q_r = float(alpha) * facets.quality
 
     # Reach of every face along every facet normal, once: (n, f). A face's reach is that of its
     # centroid, or the least of its three vertices' (the whole face then lies beyond).
@@ -166,22 +144,25 @@ def compute_regions(
         reach = surface.wrenches @ facets.normals.T
     else:
         reach = (surface.vertex_wrenches @ facets.normals.T).min(axis=1)
-    indptr, indices = surface.neighbours.indptr, surface.neighbours.indices
-    regions, zone_normals = [], []
-    for i, seed in enumerate(faces):
-        incident = facets.incident(i)
-        zone_normals.append(facets.normals[incident])
-        member = np.all(reach[:, incident] >= q_r, axis=1) & surface.valid
-        if coverage == "centroid":
-            member[seed] = True  # a . w_i = d_f >= Q >= Q_r: rounding must not drop it
-        elif not member[seed]:
-            limit = max_face_alpha(surface, grasp, tolerances=tolerances)
+    incident = [facets.incident(i) for i in range(len(faces))]
+    if coverage == "centroid":
+        q = facets.quality
+    else:  # the face quality, from the very numbers the membership test compares
+        q = float(min(reach[f, inc].min() for f, inc in zip(faces, incident, strict=True)))
+        if q <= 0:
             raise RegionError(
-                f"with coverage='face' the face {int(seed)} of finger {i} is not wholly inside "
-                f"its search zone at alpha={alpha}; use alpha <= {math.floor(limit * 1e4) / 1e4}"
-                " or coverage='centroid'"
+                f"the grasp's faces are too large for a guarantee at every point (face quality "
+                f"{q:.3g} <= 0); optimise the grasp for it (optimize_grasp(..., "
+                "coverage='face'), as compute_icr and 'icr regions' do) or use coverage='centroid'"
             )
+    q_r = float(alpha) * q
+    indptr, indices = surface.neighbours.indptr, surface.neighbours.indices
+    regions = []
+    for i, seed in enumerate(faces):
+        member = np.all(reach[:, incident[i]] >= q_r, axis=1) & surface.valid
+        member[seed] = True  # reach >= q >= q_r there; rounding of alpha * q must not drop it
         regions.append(_grow(int(seed), member, indptr, indices))
+    zone_normals = [facets.normals[inc] for inc in incident]
     return Regions(
         faces=tuple(regions),
         min_quality=q_r,

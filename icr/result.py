@@ -37,13 +37,15 @@ class IcrResult:
     initial_grasp : Grasp
         Algorithm 1's force-closure grasp.
     grasp : Grasp
-        Algorithm 2's locally optimal grasp; its quality is ``Q``.
+        Algorithm 2's locally optimal grasp (with its face quality for ``coverage="face"``).
     min_quality : float
-        ``Q_r = alpha * Q``, guaranteed for every grasp with one contact per region.
+        ``Q_r = alpha * Q`` (see :attr:`quality`), guaranteed for every grasp with one contact
+        per region (anywhere on the region faces with ``coverage="face"``).
     regions : tuple of tuple of int
         Face indices of each region; region ``i`` starts with ``grasp.faces[i]``.
     history : dict
-        ``{"fc_search_distance": [...], "optimization_quality": [...]}`` per iteration.
+        ``{"fc_search_distance": [...], "optimization_quality": [...]}`` per iteration; the
+        latter is the maximised quality (the face quality with ``coverage="face"``).
     iterations : dict
         ``{"fc_search": int, "optimization": int}``.
     timings_s : dict
@@ -74,12 +76,16 @@ class IcrResult:
 
     @property
     def quality(self) -> float:
-        """``Q``, the quality of the locally optimal grasp."""
+        """``Q``, the quality the regions are built on (``min_quality = alpha * Q``): the optimal
+        grasp's quality, or with ``coverage="face"`` its face quality."""
+        if self.coverage == "face" and self.grasp.face_quality is not None:
+            return self.grasp.face_quality
         return self.grasp.quality
 
     @property
     def improvement_factor(self) -> float:
-        """``Q`` over the quality of the first force-closure grasp."""
+        """The optimal grasp's quality over that of the first force-closure grasp (both at the
+        face centroids)."""
         q0 = self.initial_grasp.quality
         return self.grasp.quality / q0 if q0 > 0 else math.inf
 
@@ -103,6 +109,8 @@ class IcrResult:
             "quality": self.initial_grasp.quality,
         }
         d["grasp"] = {"faces": list(self.grasp.faces), "quality": self.grasp.quality}
+        if self.grasp.face_quality is not None:
+            d["grasp"]["face_quality"] = self.grasp.face_quality
         d["warnings"] = list(self.warnings)
         d["summary"] = {
             "improvement_factor": self.improvement_factor,
@@ -173,7 +181,13 @@ def load_result(path) -> IcrResult:
                 tuple(int(f) for f in d["initial_grasp"]["faces"]),
                 float(d["initial_grasp"]["quality"]),
             ),
-            grasp=Grasp(tuple(int(f) for f in d["grasp"]["faces"]), float(d["grasp"]["quality"])),
+            grasp=Grasp(
+                tuple(int(f) for f in d["grasp"]["faces"]),
+                float(d["grasp"]["quality"]),
+                None
+                if d["grasp"].get("face_quality") is None
+                else float(d["grasp"]["face_quality"]),
+            ),
             min_quality=float(d["min_quality"]),
             regions=tuple(tuple(int(f) for f in r) for r in d["regions"]),
             history={k: list(v) for k, v in d["history"].items()},

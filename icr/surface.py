@@ -101,6 +101,13 @@ class ContactSurface:
         )
 
     @cached_property
+    def vertex_affine(self) -> np.ndarray:
+        """``[w; 1]`` of every face's three vertex wrenches as columns ``3f, 3f+1, 3f+2``,
+        ``(7, 3n) float``, C-contiguous (see :attr:`candidate_affine` for the layout)."""
+        vw = self.vertex_wrenches.reshape(-1, 6)
+        return np.ascontiguousarray(np.vstack([vw.T, np.ones(len(vw))]))
+
+    @cached_property
     def neighbours(self):
         """Face adjacency as a symmetric ``scipy.sparse.csr_matrix`` of shape (n, n)."""
         from scipy.sparse import coo_matrix

@@ -99,3 +99,19 @@ def quality_bruteforce(wrenches) -> float:
             return 0.0
         best = min(best, b)
     return float(best) if found else 0.0
+
+
+def face_quality_qhull(vertex_wrenches, centroid_wrenches) -> float:
+    """Face quality from qhull's facets: min over fingers k, their faces' vertex wrenches and
+    the facets containing k of the outward distance; -inf when not force closure."""
+    try:
+        hull = ConvexHull(np.asarray(centroid_wrenches, dtype=float))
+    except QhullError:
+        return -np.inf
+    if -hull.equations[:, -1].max() <= 0:
+        return -np.inf
+    best = np.inf
+    for k, verts in enumerate(vertex_wrenches):
+        eq = hull.equations[np.any(hull.simplices == k, axis=1)]
+        best = min(best, float((verts @ eq[:, :6].T).min()))
+    return best

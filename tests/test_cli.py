@@ -77,7 +77,6 @@ def _write(tmp_path, name, text):
         (lambda t: [MODELS / "box.obj", "--alpha", "0"], "alpha must be in (0, 1]"),
         (lambda t: [MODELS / "box.obj", "--fingers", "6"], "n_fingers must be an integer >= 7"),
         (lambda t: [MODELS / "box.obj", "--torque-length", "-2"], "torque_length"),
-        (lambda t: [MODELS / "box.obj", "--coverage", "face", "--alpha", "1"], "use alpha <="),
     ],
 )
 def test_bad_input_is_one_clear_line(tmp_path, capsys, make_args, message):
@@ -86,6 +85,16 @@ def test_bad_input_is_one_clear_line(tmp_path, capsys, make_args, message):
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("icr: error: "), err
     assert message in lines[0]
+
+
+def test_face_coverage_at_alpha_one(tmp_path, capsys):
+    out = tmp_path / "f.json"
+    code, stdout, _ = _run(
+        ["regions", MODELS / "box.obj", "--coverage", "face", "--alpha", "1", "--out", out], capsys
+    )
+    assert code == 0 and "face quality" in stdout
+    d = json.loads(out.read_text())
+    assert d["min_quality"] == d["grasp"]["face_quality"] > 0
 
 
 def test_object_without_force_closure(tmp_path, capsys):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from reference import quality_qhull
+from reference import face_quality_qhull, quality_qhull
 
 import icr
 
@@ -70,3 +70,28 @@ def test_rejects_bad_grasps(box_surface):
         icr.optimize_grasp(box_surface, icr.Grasp(faces=(0, 0, 1, 2, 3, 4, 5), quality=0.0))
     with pytest.raises(icr.ParameterError, match=r"in \[0, 3421\]"):
         icr.optimize_grasp(box_surface, icr.Grasp(faces=(0, 1, 2, 3, 4, 5, 99999), quality=0.0))
+
+
+def test_face_optimum_is_local_by_brute_force(box_surface):
+    s = box_surface
+    start = icr.find_force_closure_grasp(s, rng=8).grasp
+    r = icr.optimize_grasp(s, start, coverage="face", rng=8)
+    assert np.all(np.diff(r.qualities) > 0)
+    faces = np.array(r.grasp.faces)
+    qf = face_quality_qhull(s.vertex_wrenches[faces], s.wrenches[faces])
+    np.testing.assert_allclose(r.grasp.face_quality, qf, atol=1e-12)
+    # the limiting facet is the one attaining the face quality; try every candidate face in
+    # place of each of its six vertices
+    facets = icr.hull_facets(s.wrenches[faces])
+    reach = s.vertex_wrenches[faces] @ facets.normals.T
+    per_facet = [min(reach[k][:, f].min() for k in facets.vertices[f]) for f in range(7)]
+    j = int(np.argmin(per_facet))
+    best = -np.inf
+    for c in s.candidates[::3]:  # every third face: ~7000 qhull hulls
+        if c in faces:
+            continue
+        for i in facets.vertices[j]:
+            trial = faces.copy()
+            trial[i] = c
+            best = max(best, face_quality_qhull(s.vertex_wrenches[trial], s.wrenches[trial]))
+    assert best <= qf + 1e-9 * abs(qf) + 1e-12

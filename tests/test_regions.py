@@ -16,14 +16,12 @@ N_SAMPLES = 10_000
 QHULL_SLACK = 1e-12
 
 
-def _optimum(surface, seed, n_fingers=7, max_iterations=10_000):
+def _optimum(surface, seed, n_fingers=7, max_iterations=10_000, coverage="centroid"):
     rng = np.random.default_rng(seed)
     start = icr.find_force_closure_grasp(surface, n_fingers=n_fingers, rng=rng).grasp
-    return icr.optimize_grasp(surface, start, rng=rng, max_iterations=max_iterations).grasp
-
-
-def _face_alpha(surface, grasp, alpha):
-    return min(alpha, 0.99 * icr.max_face_alpha(surface, grasp))
+    return icr.optimize_grasp(
+        surface, start, rng=rng, max_iterations=max_iterations, coverage=coverage
+    ).grasp
 
 
 def _sample_points_on_regions(surface, regions, rng, n):
@@ -44,10 +42,11 @@ def _sample_points_on_regions(surface, regions, rng, n):
 @pytest.mark.parametrize("seed", range(3))
 @pytest.mark.parametrize("coverage", ["centroid", "face"])
 def test_every_region_grasp_keeps_min_quality(model_surface, coverage, seed):
-    grasp = _optimum(model_surface, seed)
-    alpha = 0.5 if coverage == "centroid" else _face_alpha(model_surface, grasp, 0.5)
+    grasp = _optimum(model_surface, seed, coverage=coverage)
+    alpha = 0.5
     reg = icr.compute_regions(model_surface, grasp, alpha=alpha, coverage=coverage)
-    assert reg.min_quality == pytest.approx(alpha * grasp.quality, rel=1e-12)
+    basis = grasp.quality if coverage == "centroid" else grasp.face_quality
+    assert reg.min_quality == pytest.approx(alpha * basis, rel=1e-9)
     if coverage == "centroid":
         faces = region_grasps(reg.faces, limit=N_SAMPLES, rng=seed)
         wrenches = model_surface.wrenches[faces]
@@ -77,6 +76,27 @@ def test_guarantee_at_alpha_one(box_surface):
     assert worst >= grasp.quality - QHULL_SLACK
 
 
+def test_face_guarantee_at_alpha_one(knight_surface):
+    grasp = _optimum(knight_surface, 2, coverage="face")
+    reg = icr.compute_regions(knight_surface, grasp, alpha=1.0, coverage="face")
+    wrenches = _sample_points_on_regions(knight_surface, reg.faces, np.random.default_rng(2), 3000)
+    worst = min(quality_qhull(w) for w in wrenches)
+    assert worst >= grasp.face_quality - QHULL_SLACK
+
+
+def test_face_quality_is_a_lower_bound_and_below_the_quality(knight_surface):
+    grasp = _optimum(knight_surface, 6, coverage="face")
+    facets = icr.hull_facets(knight_surface.wrenches[list(grasp.faces)])
+    vw = knight_surface.vertex_wrenches[list(grasp.faces)]
+    # an independent computation from the facets, and the rank-one bookkeeping, agree
+    np.testing.assert_allclose(icr.face_quality(facets, vw), grasp.face_quality, atol=1e-12)
+    assert 0 < grasp.face_quality <= grasp.quality
+    rng = np.random.default_rng(6)
+    bary = rng.dirichlet(np.ones(3), size=(2000, 7))
+    worst = min(quality_qhull(np.einsum("kv,kvd->kd", b, vw)) for b in bary)
+    assert worst >= grasp.face_quality - QHULL_SLACK
+
+
 def _component_reference(surface, member, seed):
     """The connected component of seed among member faces, by scipy's labelling."""
     a = surface.adjacency
@@ -90,17 +110,16 @@ def _component_reference(surface, member, seed):
 
 @pytest.mark.parametrize("coverage", ["centroid", "face"])
 def test_regions_are_the_connected_zone_components(knight_surface, coverage):
-    grasp = _optimum(knight_surface, 5)
-    alpha = 0.5 if coverage == "centroid" else _face_alpha(knight_surface, grasp, 0.5)
-    reg = icr.compute_regions(knight_surface, grasp, alpha=alpha, coverage=coverage)
+    grasp = _optimum(knight_surface, 5, coverage=coverage)
+    reg = icr.compute_regions(knight_surface, grasp, alpha=0.5, coverage=coverage)
     for i, region in enumerate(reg.faces):
         assert region[0] == grasp.faces[i]
         assert len(set(region)) == len(region)
         if coverage == "centroid":
             member = reg.in_zone(i, knight_surface.wrenches)
-            member[grasp.faces[i]] = True
         else:
             member = reg.in_zone(i, knight_surface.vertex_wrenches).all(axis=1)
+        assert member[grasp.faces[i]]
         assert set(region) == _component_reference(knight_surface, member, grasp.faces[i])
     flat = [f for r in reg.faces for f in r]
     assert len(flat) == len(set(flat)), "seven-finger zones are disjoint"
@@ -110,19 +129,29 @@ def test_regions_nest(box_surface):
     grasp = _optimum(box_surface, 3)
     wide = icr.compute_regions(box_surface, grasp, alpha=0.25)
     mid = icr.compute_regions(box_surface, grasp, alpha=0.5)
-    narrow = icr.compute_regions(box_surface, grasp, alpha=0.5, coverage="face")
-    for w, m, n in zip(wide.faces, mid.faces, narrow.faces, strict=True):
-        assert set(n) <= set(m) <= set(w)
+    for w, m in zip(wide.faces, mid.faces, strict=True):
+        assert set(m) <= set(w)
     assert mid.n_grasps == np.prod(mid.sizes, dtype=object)
+    # at the same Q_r, whole faces are a stricter test than centroids
+    grasp = _optimum(box_surface, 3, coverage="face")
+    face = icr.compute_regions(box_surface, grasp, alpha=0.5, coverage="face")
+    centroid = icr.compute_regions(box_surface, grasp, alpha=face.min_quality / grasp.quality)
+    for f, c in zip(face.faces, centroid.faces, strict=True):
+        assert set(f) <= set(c)
 
 
-def test_face_coverage_refuses_an_uncoverable_grasp_face(box_surface):
-    grasp = _optimum(box_surface, 0)
-    limit = icr.max_face_alpha(box_surface, grasp)
-    assert 0 < limit < 1
-    with pytest.raises(icr.RegionError, match="use alpha <="):
-        icr.compute_regions(box_surface, grasp, alpha=min(1.0, limit + 0.02), coverage="face")
-    icr.compute_regions(box_surface, grasp, alpha=0.99 * limit, coverage="face")
+def test_face_coverage_refuses_a_grasp_with_no_face_guarantee(knight_surface):
+    # centroid-optimised grasps on the coarse knight often have a face too large for any
+    # point-wise guarantee; find one and check the refusal
+    for seed in range(20):
+        grasp = _optimum(knight_surface, seed)
+        facets = icr.hull_facets(knight_surface.wrenches[list(grasp.faces)])
+        if icr.face_quality(facets, knight_surface.vertex_wrenches[list(grasp.faces)]) <= 0:
+            break
+    else:
+        pytest.fail("no centroid-optimised grasp without face guarantee in 20 seeds")
+    with pytest.raises(icr.RegionError, match="too large for a guarantee at every point"):
+        icr.compute_regions(knight_surface, grasp, alpha=0.5, coverage="face")
 
 
 @pytest.mark.parametrize("alpha", [0.0, -0.5, 1.5, float("nan")])
