@@ -46,12 +46,15 @@ def plot_regions(surface: ContactSurface, result: IcrResult, path, *, title: str
     fig = plt.figure(figsize=(11, 5.5))
     for k, azim in enumerate((-60, 120)):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        ax.add_collection3d(Poly3DCollection(tris, facecolors=shaded, edgecolors="none"))
+        # translucent, so that contacts inside concavities or behind the object still show
+        ax.add_collection3d(
+            Poly3DCollection(tris, facecolors=shaded, edgecolors="none", alpha=0.35)
+        )
         arrow = 0.25 * half
         ax.quiver(*(points - normals * arrow).T, *(normals * arrow).T, color="k", linewidth=1.2)
         for i, region in enumerate(result.regions):  # regions of a few faces stay visible
             c = surface.points[list(region)]
-            ax.scatter(*c.T, color=_COLOURS[i % len(_COLOURS)], s=10, depthshade=False)
+            ax.scatter(*c.T, color=_COLOURS[i % len(_COLOURS)], s=12, depthshade=False)
         ax.scatter(*points.T, color="k", s=14, depthshade=False)
         for i, p in enumerate(points):
             ax.text(*(p - normals[i] * arrow * 1.3), str(i), fontsize=8)

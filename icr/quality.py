@@ -285,9 +285,8 @@ def face_replacement_scores(
         # cheap bound: the new centroid quality and the candidate face's own vertex terms
         numc = cand_excess - r[:, :, None] * cand_excess[:, i, None, :]  # (c, 7, 3)
         numc[:, i, :] = np.inf  # the new face is finger i: facet i does not contain it
-        bound = np.minimum(
-            (numc * inv_norm[:, :, None]).min(axis=(1, 2)), (new_h * inv_norm).min(axis=1)
-        )
+        numc *= inv_norm[:, :, None]
+        bound = np.minimum(numc.reshape(len(numc), -1).min(axis=1), (new_h * inv_norm).min(axis=1))
         live = np.flatnonzero(ok & (bound > threshold))
         if live.size == 0:
             continue
@@ -297,6 +296,7 @@ def face_replacement_scores(
         num = ev[None, :, :] - rl[:, :, None] * ev[i][None, None, :]  # (l, 7, m')
         num[:, i, :] = ev[i][None, :] / zi[live, None]
         num[:, rows[:, None] == owner[keep][None, :]] = np.inf  # facet j lacks finger j
-        worst = np.minimum((num * inv_norm[live, :, None]).min(axis=(1, 2)), bound[live])
+        num *= inv_norm[live, :, None]
+        worst = np.minimum(num.reshape(len(num), -1).min(axis=1), bound[live])
         out[live, col] = np.where(np.isfinite(worst), worst, -np.inf)
     return out
