@@ -10,14 +10,14 @@ from __future__ import annotations
 
 import hashlib
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
-from .errors import MeshError, MeshWarning, check_range
+from .errors import MeshError, MeshWarning, ParameterError, check_range
 from .tolerances import DEFAULT_TOLERANCES, Tolerances
 from .wrench import contact_wrenches
 
@@ -124,6 +124,27 @@ class ContactSurface:
         from .symmetry import assess_symmetry
 
         return assess_symmetry(self)
+
+    def restricted(self, allowed) -> ContactSurface:
+        """The same surface with contacts allowed only on the faces where ``allowed`` is True.
+
+        Parameters
+        ----------
+        allowed : (n,) bool
+            E.g. the faces a fingertip of some radius can reach (``sim`` computes it with coal).
+
+        Raises
+        ------
+        ParameterError
+            ``allowed`` is not an (n,) boolean array.
+        """
+        mask = np.asarray(allowed)
+        if mask.shape != (self.n_faces,) or mask.dtype != bool:
+            raise ParameterError(
+                f"allowed must be a boolean array of shape ({self.n_faces},); "
+                f"got {mask.dtype} {mask.shape}"
+            )
+        return replace(self, valid=self.valid & mask)
 
     def wrenches_at(self, points, faces) -> np.ndarray:
         """Wrenches of arbitrary points on given faces (the face's normal), ``(k, 6) float``."""

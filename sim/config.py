@@ -1,0 +1,100 @@
+"""All settings of the physics harness, in SI units, in one frozen dataclass."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+from icr.errors import ParameterError, check_range
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Settings of a validation run. Every field is printed into the report.
+
+    Attributes
+    ----------
+    finger_radius : float or None, m
+        Radius of each spherical fingertip; ``None``: 2 % of the object's torque length (see
+        :meth:`resolved`).
+    finger_mass : float, kg
+        Mass of each fingertip on its slide joint.
+    finger_kp : float, N/m
+        Stiffness of each finger's position actuator. It must dominate the destabilising
+        stiffness of the preload on curved contacts (about preload / finger radius): at
+        2000 N/m four of six force-closure grasps of the knight fell out without any
+        perturbation; at 5e4 N/m all held (with ``finger_mass`` 0.05 kg the actuator's natural
+        frequency, 1000 rad/s, stays well inside what a 1 ms step integrates).
+    finger_damping_ratio : float
+        Damping of the actuator relative to critical for the finger mass.
+    grip_force : float, N
+        Total of the fingers' preload forces.
+    density : float, kg/m^3
+        Density of the object (mass and inertia from the mesh).
+    gravity : bool
+        Whether gravity acts (off by default: the grasp alone is tested).
+    timestep : float, s
+        Simulation step.
+    hold_time : float, s
+        Duration of each perturbation trial.
+    beta : float
+        Perturbation magnitude as a fraction of ``Q_r * grip_force`` in the scaled wrench norm.
+    n_directions : int
+        Perturbation directions: +/- the six wrench axes, the rest seeded random unit vectors.
+    max_translation : float
+        Held if the object's centre of mass moves less than this fraction of the torque length.
+    max_rotation_deg : float, degrees
+        Held if the object rotates less than this.
+    contact_timeconst : float, s
+        MuJoCo contact ``solref`` time constant: 4 steps. At 2 steps (MuJoCo's stiffest) the
+        contacts of light objects chattered and some held grasps slipped.
+    patch_radius : float
+        Collision geometry is built from the mesh faces within this multiple of the finger
+        radius around each contact.
+    """
+
+    finger_radius: float | None = None
+    finger_mass: float = 0.05
+    finger_kp: float = 5.0e4
+    finger_damping_ratio: float = 1.0
+    grip_force: float = 10.0
+    density: float = 1000.0
+    gravity: bool = False
+    timestep: float = 0.001
+    hold_time: float = 0.2
+    beta: float = 0.5
+    n_directions: int = 32
+    max_translation: float = 0.02
+    max_rotation_deg: float = 2.0
+    contact_timeconst: float = 0.004
+    patch_radius: float = 1.5
+
+    def __post_init__(self):
+        if self.finger_radius is not None:
+            check_range("finger_radius", self.finger_radius, low=0, low_open=True, high=1.0)
+        for name in ("finger_mass", "finger_kp", "grip_force", "density",
+                     "timestep", "hold_time", "contact_timeconst", "max_translation",
+                     "max_rotation_deg"):
+            check_range(name, getattr(self, name), low=0, low_open=True, high=float("inf"),
+                        high_open=True)
+        check_range("beta", self.beta, low=0, high=float("inf"), high_open=True)
+        check_range("finger_damping_ratio", self.finger_damping_ratio, low=0, high=10)
+        check_range("patch_radius", self.patch_radius, low=1, high=100)
+        if not isinstance(self.n_directions, int) or self.n_directions < 12:
+            raise ParameterError(
+                f"n_directions must be an integer >= 12 (the +/- six axes come first); "
+                f"got {self.n_directions!r}"
+            )
+        if self.contact_timeconst < 2 * self.timestep:
+            raise ParameterError(
+                f"contact_timeconst must be at least twice the timestep ({2 * self.timestep}); "
+                f"got {self.contact_timeconst}"
+            )
+
+    def resolved(self, torque_length: float) -> SimConfig:
+        """The config with the defaults that depend on the object filled in."""
+        if self.finger_radius is not None:
+            return self
+        return replace(self, finger_radius=0.02 * float(torque_length))
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,199 @@
+"""The MuJoCo model of one grasp, built in code with ``mujoco.MjSpec``.
+
+- The object is a free body with the mass, centre of mass and inertia of the mesh at the given
+  density (from trimesh). Its full mesh is a visual geom only.
+- MuJoCo collides a mesh geom as its convex hull, which fills the knight's concavities. So the
+  collision geometry is exact near the contacts instead: every mesh triangle within
+  ``patch_radius * finger_radius`` of a contact becomes a thin convex prism (the triangle and
+  its copy moved inward), and each finger collides only with its own prisms, through explicit
+  contact pairs with ``condim=1`` (frictionless).
+- Each finger is a sphere on a slide joint along its contact's inward normal, driven by a
+  position actuator whose target sits ``preload / kp`` beyond the surface, so that it pushes
+  with its preload force while the object stays put.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+import trimesh
+from scipy.optimize import nnls
+from scipy.spatial import cKDTree
+
+from .config import SimConfig
+
+# contacts are detected this fraction of the finger radius before touching, so that the
+# initial state already has them
+_MARGIN = 0.05
+# solimp: stiff, nearly constant impedance (d0, dwidth, width as a fraction of the radius)
+_SOLIMP = (0.99, 0.99, 0.01)
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A compiled grasp scene.
+
+    Attributes
+    ----------
+    spec : mujoco.MjSpec
+        The specification (for XML export).
+    model : mujoco.MjModel
+    preload : (k,) float, N
+        Each finger's preload force.
+    balance_residual : float
+        Norm of the net scaled wrench of the preloads over the grip force (0 for force closure).
+    ctrl : (k,) float, m
+        Actuator targets that produce the preloads.
+    mass : float, kg
+    com : (3,) float, m
+        Centre of mass in the object frame.
+    pair_fingers : (p,) int
+        Finger of each contact pair.
+    """
+
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+    preload: np.ndarray
+    balance_residual: float
+    ctrl: np.ndarray
+    mass: float
+    com: np.ndarray
+    pair_fingers: np.ndarray
+
+
+def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
+    """Non-negative finger forces summing to ``grip_force`` that best balance the wrenches.
+
+    Solves ``min |W^T f|`` subject to ``f >= 0`` and ``sum f = grip_force`` (the sum enforced
+    by a heavily weighted row in a non-negative least-squares problem). Exact balance exists
+    exactly when the grasp is force closure.
+
+    Returns
+    -------
+    forces : (k,) float, N
+    residual : float
+        ``|W^T f| / grip_force``.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    weight = 1e3
+    a = np.vstack([w.T, weight * np.ones(len(w))])
+    b = np.concatenate([np.zeros(6), [weight * grip_force]])
+    f, _ = nnls(a, b, maxiter=1000)
+    f *= grip_force / f.sum()
+    return f, float(np.linalg.norm(w.T @ f) / grip_force)
+
+
+def _mass_properties(mesh: trimesh.Trimesh, density: float):
+    body = mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
+    props = body.copy()
+    props.density = density
+    return float(props.mass), np.asarray(props.center_mass), np.asarray(props.moment_inertia)
+
+
+def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
+    """The contact face, its edge neighbours, and the faces with a vertex within ``radius``
+    of ``point`` (a large face under the finger has no vertex near it, but is the contact)."""
+    mesh = surface.mesh
+    verts = tree.query_ball_point(point, r=radius)
+    near = np.isin(mesh.faces, verts).any(axis=1)
+    near[face] = True
+    nb = surface.neighbours
+    near[nb.indices[nb.indptr[face] : nb.indptr[face + 1]]] = True
+    return np.flatnonzero(near & surface.valid | (np.arange(len(near)) == face))
+
+
+def _collision_pieces(surface, patch, finger, thickness):
+    """A thin convex prism per patch triangle: the triangle and its copy moved inward. Exact
+    wherever the finger touches, concave creases included."""
+    mesh = surface.mesh
+    for f in patch:
+        tri = mesh.vertices[mesh.faces[f]]
+        yield f"patch{finger}_{f}", np.vstack([tri, tri + thickness * surface.normals[f]])
+
+
+def build_scene(surface, points, normals, centres, faces, config: SimConfig, *,
+                wrenches=None) -> Scene:
+    """Build the MuJoCo scene of one grasp.
+
+    Parameters
+    ----------
+    surface : icr.ContactSurface
+    points, normals : (k, 3) float
+        Contact points (m) and inward unit normals.
+    centres : (k, 3) float, m
+        Finger sphere centres (from :meth:`sim.placement.ObjectProximity.place`).
+    faces : (k,) int
+        Contact faces.
+    config : SimConfig
+        Resolved (``finger_radius`` set).
+    wrenches : (k, 6) float, optional
+        Scaled contact wrenches for the preload; computed from the points if not given.
+    """
+    mesh = surface.mesh
+    r = float(config.finger_radius)
+    k = len(points)
+    if wrenches is None:
+        wrenches = surface.wrenches_at(points, faces)
+    preload, residual = preload_forces(wrenches, config.grip_force)
+
+    spec = mujoco.MjSpec()
+    spec.modelname = "icr_grasp"
+    spec.option.timestep = config.timestep
+    spec.option.gravity = [0, 0, -9.81] if config.gravity else [0, 0, 0]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.visual.global_.offwidth = 1280
+    spec.stat.extent = float(np.linalg.norm(mesh.extents))
+    spec.stat.center = mesh.bounds.mean(axis=0).tolist()
+
+    mass, com, inertia = _mass_properties(mesh, config.density)
+    obj = spec.worldbody.add_body(name="object")
+    obj.add_freejoint(name="object")
+    obj.explicitinertial = True
+    obj.mass = mass
+    obj.ipos = com.tolist()
+    obj.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2],
+                       inertia[0, 1], inertia[0, 2], inertia[1, 2]]
+    spec.add_mesh(name="object_visual", uservert=mesh.vertices.ravel().tolist(),
+                  userface=mesh.faces.ravel().tolist())
+    obj.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH,
+                 meshname="object_visual", contype=0, conaffinity=0, group=1,
+                 rgba=[0.75, 0.75, 0.78, 1])
+
+    solref = [config.contact_timeconst, 1.0]
+    solimp = [_SOLIMP[0], _SOLIMP[1], _SOLIMP[2] * r, 0.5, 2]
+    thickness = r
+    tree = cKDTree(mesh.vertices)
+    pair_fingers = []
+    kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
+    for i in range(k):
+        n = normals[i]
+        finger = spec.worldbody.add_body(name=f"finger{i}", pos=centres[i].tolist())
+        finger.add_joint(name=f"finger{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=n.tolist())
+        finger.add_geom(name=f"finger{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
+                        mass=config.finger_mass, contype=0, conaffinity=0,
+                        rgba=[0.85, 0.25, 0.2, 1])
+        finger.explicitinertial = True
+        finger.mass = config.finger_mass
+        finger.inertia = [0.4 * config.finger_mass * r * r] * 3
+        finger.add_site(name=f"touch{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.2 * r, 0, 0],
+                        rgba=[0, 0, 0, 0])
+        act = spec.add_actuator(name=f"finger{i}", target=f"finger{i}",
+                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=config.finger_kp, kv=kv)
+        spec.add_sensor(name=f"touch{i}", type=mujoco.mjtSensor.mjSENS_TOUCH,
+                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"touch{i}")
+        patch = _patch_faces(surface, tree, int(faces[i]), points[i], config.patch_radius * r)
+        for name, verts in _collision_pieces(surface, patch, i, thickness):
+            spec.add_mesh(name=name, uservert=verts.ravel().tolist())
+            obj.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
+                         contype=0, conaffinity=0, group=3, rgba=[0.2, 0.5, 0.9, 0.4])
+            spec.add_pair(geomname1=name, geomname2=f"finger{i}", condim=1, solref=solref,
+                          solimp=solimp, margin=_MARGIN * r)
+            pair_fingers.append(i)
+    model = spec.compile()
+    ctrl = preload / config.finger_kp
+    return Scene(spec=spec, model=model, preload=preload, balance_residual=residual, ctrl=ctrl,
+                 mass=mass, com=com, pair_fingers=np.array(pair_fingers))

@@ -1,0 +1,155 @@
+"""Perturbation trials of one grasp scene, batched with ``mujoco.rollout``.
+
+A trial settles the grip for ``settle_time`` (the preloads balance exactly for a force-closure
+grasp), then applies one perturbation wrench at the object's centre of mass through
+``xfrc_applied`` for ``hold_time``. The object is held when its centre of mass moves less than
+``max_translation * torque_length``, it turns less than ``max_rotation_deg``, and every finger
+keeps touching, through the hold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from icr.errors import IcrError
+
+from .config import SimConfig
+from .scene import Scene
+
+SETTLE_TIME = 0.02  # s of grip before the perturbation starts
+
+
+class FrictionalContactError(IcrError):
+    """A contact with friction dimensions appeared: the harness tests frictionless grasps only."""
+
+
+@dataclass(frozen=True)
+class TrialResult:
+    """One perturbation trial.
+
+    Attributes
+    ----------
+    direction : int
+        Index into the direction set.
+    max_translation : float, m
+        Largest displacement of the centre of mass during the hold.
+    max_rotation_deg : float, degrees
+        Largest rotation of the object during the hold.
+    contacts_kept : bool
+        Every finger touched the object at every step of the hold.
+    held : bool
+    """
+
+    direction: int
+    max_translation: float
+    max_rotation_deg: float
+    contacts_kept: bool
+    held: bool
+
+
+def direction_set(n: int, rng) -> np.ndarray:
+    """Unit perturbation directions in the scaled wrench space, ``(n, 6)``: +/- each of the six
+    axes first, then seeded random unit vectors."""
+    axes = np.vstack([np.eye(6), -np.eye(6)])
+    extra = rng.normal(size=(max(n - 12, 0), 6))
+    extra /= np.linalg.norm(extra, axis=1, keepdims=True)
+    return np.vstack([axes, extra])[:n]
+
+
+def _quat_angle_deg(q, q0):
+    dot = np.abs(np.einsum("...i,i->...", q, q0) / np.linalg.norm(q, axis=-1))
+    return np.degrees(2 * np.arccos(np.clip(dot, -1.0, 1.0)))
+
+
+def _rotate(q, v):
+    """Rotate vector v by unit quaternions q (..., 4), (w, x, y, z)."""
+    w, u = q[..., :1], q[..., 1:]
+    t = 2 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def contact_dims(model, data) -> int:
+    """Largest ``dim`` among the active contacts (0 when there are none)."""
+    return int(max((data.contact[k].dim for k in range(data.ncon)), default=0))
+
+
+def run_trials(scene: Scene, directions, magnitude: float, torque_length: float,
+               config: SimConfig, datas) -> tuple[list[TrialResult], int]:
+    """Run every direction on one scene.
+
+    Parameters
+    ----------
+    scene : Scene
+    directions : (d, 6) float
+        Unit directions in the scaled wrench space.
+    magnitude : float
+        Perturbation size in the scaled wrench norm (``beta * Q_r * grip_force``); the
+        physical torque is the scaled part times ``torque_length``.
+    torque_length : float, m
+    config : SimConfig
+    datas : list of mujoco.MjData
+        One per rollout thread, for ``scene.model``.
+
+    Returns
+    -------
+    trials : list of TrialResult
+    max_dim : int
+        Largest contact ``dim`` seen.
+
+    Raises
+    ------
+    FrictionalContactError
+        A contact had ``dim > 1``.
+    """
+    model = scene.model
+    d0 = mujoco.MjData(model)
+    d0.ctrl[:] = scene.ctrl
+    mujoco.mj_forward(model, d0)
+    max_dim = contact_dims(model, d0)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, d0, state0, spec)
+
+    n_settle = round(SETTLE_TIME / config.timestep)
+    n_hold = round(config.hold_time / config.timestep)
+    nstep = n_settle + n_hold
+    cspec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    ncontrol = mujoco.mj_stateSize(model, cspec)
+    obj = model.body("object").id
+    wrench = np.asarray(directions, dtype=float) * magnitude
+    wrench[:, 3:] *= torque_length  # physical torque
+    control = np.zeros((len(wrench), nstep, ncontrol))
+    control[:, :, : model.nu] = scene.ctrl
+    xfrc = model.nu + 6 * obj
+    control[:, n_settle:, xfrc : xfrc + 6] = wrench[:, None, :]
+    state, sensordata = rollout.rollout(model, datas, state0[None, :], control,
+                                        control_spec=cspec, nstep=nstep)
+
+    qpos = state[:, :, 1 : 1 + model.nq]  # FULLPHYSICS starts with time
+    pos, quat = qpos[:, :, 0:3], qpos[:, :, 3:7]
+    com = scene.com
+    com_world = pos + _rotate(quat / np.linalg.norm(quat, axis=-1, keepdims=True), com)
+    com0 = d0.qpos[0:3] + _rotate(d0.qpos[3:7], com)
+    hold = slice(n_settle, nstep)
+    trans = np.linalg.norm(com_world[:, hold] - com0, axis=-1).max(axis=1)
+    rot = _quat_angle_deg(quat[:, hold], d0.qpos[3:7]).max(axis=1)
+    touching = (sensordata[:, hold, :] > 0).all(axis=(1, 2))
+
+    for k in range(len(wrench)):  # frictionless in fact: check the contacts at the end
+        mujoco.mj_setState(model, d0, state[k, -1], spec)
+        mujoco.mj_forward(model, d0)
+        max_dim = max(max_dim, contact_dims(model, d0))
+    if max_dim > 1:
+        raise FrictionalContactError(
+            f"a contact with dim={max_dim} appeared: the harness models frictionless contacts "
+            "only (condim=1 on every contact pair)"
+        )
+    held = (trans < config.max_translation * torque_length) & (
+        rot < config.max_rotation_deg) & touching
+    results = [TrialResult(k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]))
+               for k in range(len(wrench))]
+    return results, max_dim
