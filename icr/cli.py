@@ -105,6 +105,199 @@ def cmd_regions(args) -> int:
     return 0
 
 
+def _sim_config(args):
+    from sim import SimConfig
+
+    overrides = {
+        k: v
+        for k, v in {
+            "finger_radius": args.finger_radius,
+            "grip_force": args.grip_force,
+            "beta": args.beta,
+            "hold_time": args.hold_time,
+            "n_directions": args.directions,
+            "density": args.density,
+        }.items()
+        if v is not None
+    }
+    if args.gravity:
+        overrides["gravity"] = True
+    return SimConfig(**overrides)
+
+
+def _validation_table(report) -> str:
+    s = report.summary()
+    lines = [
+        f"{'':9s} {'sampled':>8s} {'placed':>7s} {'held all':>9s} {'escaped':>8s} "
+        f"{'not placed':>11s}"
+    ]
+    for kind in ("icr", "control"):
+        c = s[kind]
+        lines.append(
+            f"{kind:9s} {c['sampled']:8d} {c['placed']:7d} "
+            f"{c['held_all_directions']:9d} {c['escaped']:8d} {c['not_placed']:11d}"
+        )
+    lines.append(
+        f"trials    {s['trials']} in {s['wall_time_s']:.1f} s "
+        f"({s['trials_per_second']:.0f} per second), largest contact dim "
+        f"{s['max_contact_dim']}"
+    )
+    return "\n".join(lines)
+
+
+def _run_validation(result, surface, args, result_path=None):
+    from tqdm import tqdm
+
+    from sim import validate
+
+    config = _sim_config(args)
+    total = args.samples + args.controls
+    with tqdm(total=total, desc="grasps", unit="grasp", leave=False, disable=None) as bar:
+        return validate(
+            result,
+            surface=surface,
+            config=config,
+            n_samples=args.samples,
+            n_controls=args.controls,
+            seed=args.seed,
+            n_threads=args.threads,
+            result_path=result_path,
+            progress=bar.update,
+        )
+
+
+def _export_xml(report, surface, path):
+    from sim import build_scene
+
+    outcome = next((o for o in report.outcomes if o.placed and o.grasp.kind == "icr"), None)
+    if outcome is None:
+        raise IcrError("no ICR grasp could be placed: nothing to export")
+    g = outcome.grasp
+    centres = g.points - report.config.finger_radius * g.normals
+    scene = build_scene(surface, g.points, g.normals, centres, g.faces, report.config)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(scene.spec.to_xml())
+    return path
+
+
+def _write_validation(report, surface, args, default_out: Path, plot: Path | None):
+    from sim.plots import plot_displacements, plot_held_grasp
+
+    out = Path(args.out) if args.out else default_out
+    report.save(out)
+    print(f"wrote       {out}")
+    if plot:
+        stem = plot.with_suffix("")
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        plot_displacements(report, plot)
+        plot_held_grasp(surface, report, f"{stem}_grasp.png")
+        print(f"wrote       {plot}, {stem}_grasp.png")
+    if args.export_xml:
+        print(f"wrote       {_export_xml(report, surface, args.export_xml)} (MJCF, meshes inline)")
+
+
+def cmd_validate(args) -> int:
+    from sim import surface_for_result
+
+    from .result import load_result
+
+    result = load_result(args.result)
+    surface = surface_for_result(result)
+    report = _run_validation(result, surface, args, result_path=str(args.result))
+    print(_validation_table(report))
+    _write_validation(
+        report,
+        surface,
+        args,
+        Path(args.result).with_suffix(".validation.json"),
+        Path(args.plot) if args.plot else None,
+    )
+    return 0
+
+
+def cmd_run(args) -> int:
+    from tqdm import tqdm
+
+    from sim import physical_icr
+
+    from .plots import plot_convergence, plot_regions
+
+    mesh = Path(args.mesh) if args.mesh else _default_mesh()
+    folder = Path(args.out_dir) if args.out_dir else Path(f"{mesh.stem}-icr-run")
+    folder.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    config = _sim_config(args)
+    with tqdm(desc="reachable faces", unit="face", leave=False, disable=None) as bar:
+        p = physical_icr(
+            mesh,
+            alpha=args.alpha,
+            seed=args.seed,
+            coverage="face",
+            n_fingers=args.fingers,
+            config=config,
+            progress=bar.update,
+        )
+    print(_summary(p, time.perf_counter() - t0))
+    cf = p.result.contact_filter
+    print(
+        f"fingertips  radius {cf['finger_radius'] * 1e3:.3g} mm: {cf['allowed_faces']} of "
+        f"{p.surface.n_faces} faces reachable"
+    )
+    for w in p.result.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    p.result.save(folder / "result.json")
+    plot_regions(p.surface, p.result, folder / "regions.png")
+    plot_convergence(p.result, folder / "convergence.png")
+    _histogram(p, folder / "quality.png", 1_000_000, args.seed)
+    print(f"wrote       {folder}/result.json, regions.png, convergence.png, quality.png")
+    report = _run_validation(p.result, p.surface, args, result_path=str(folder / "result.json"))
+    print(_validation_table(report))
+    args.out = None
+    _write_validation(
+        report, p.surface, args, folder / "validation.json", folder / "displacements.png"
+    )
+    return 0
+
+
+def _add_sim_options(p):
+    p.add_argument("--samples", type=_nonneg_int, default=200, help="ICR grasps to test")
+    p.add_argument(
+        "--controls", type=_nonneg_int, default=200, help="random non-force-closure grasps to test"
+    )
+    p.add_argument(
+        "--directions",
+        type=int,
+        default=None,
+        help="perturbation directions per grasp (default 32)",
+    )
+    p.add_argument("--threads", type=_positive_int, default=2, help="simulation threads")
+    p.add_argument(
+        "--finger-radius",
+        type=float,
+        default=None,
+        help="fingertip radius in metres (default 2%% of the torque length)",
+    )
+    p.add_argument("--grip-force", type=float, default=None, help="total preload in newtons")
+    p.add_argument(
+        "--beta",
+        type=float,
+        default=None,
+        help="perturbation as a fraction of Q_r times the grip force (default 0.5)",
+    )
+    p.add_argument("--hold-time", type=float, default=None, help="seconds per trial")
+    p.add_argument("--density", type=float, default=None, help="object density, kg/m^3")
+    p.add_argument("--gravity", action="store_true", help="turn gravity on")
+    p.add_argument("--export-xml", help="write the scene of one ICR grasp as MJCF")
+
+
+def _nonneg_int(text):
+    v = int(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text}")
+    return v
+
+
 def _positive_int(text):
     v = int(text)
     if v < 1:
@@ -155,6 +348,33 @@ def build_parser() -> argparse.ArgumentParser:
         help="grasps scored for the histogram (all when there are fewer)",
     )
     r.set_defaults(func=cmd_regions)
+
+    v = sub.add_parser(
+        "validate",
+        help="test grasps from a result in MuJoCo",
+        description="Sample grasps from the regions and negative controls, hold "
+        "the object with frictionless fingers in MuJoCo, perturb, judge.",
+    )
+    v.add_argument("result", help="an icr-result/1 file")
+    v.add_argument("--seed", type=int, default=0)
+    v.add_argument("--out", help="report file (default: RESULT.validation.json)")
+    v.add_argument("--plot", help="write FILE.png (displacements) and FILE_grasp.png")
+    _add_sim_options(v)
+    v.set_defaults(func=cmd_validate)
+
+    run = sub.add_parser(
+        "run",
+        help="the main job: regions for real fingertips, then physics",
+        description="Regions with face coverage on the faces a fingertip can "
+        "reach, then validation; writes a report folder.",
+    )
+    run.add_argument("mesh", nargs="?", help="mesh file (default: the bundled knight)")
+    run.add_argument("--alpha", type=float, default=0.5)
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--fingers", type=int, default=7)
+    run.add_argument("--out-dir", help="report folder (default: MESHNAME-icr-run)")
+    _add_sim_options(run)
+    run.set_defaults(func=cmd_run)
     return parser
 
 

@@ -39,9 +39,14 @@ def run_pipeline(
     seed: int | None = 0,
     coverage: str = "centroid",
     method: str = "first",
+    contact_filter: dict | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> Pipeline:
-    """Run Algorithms 1-3 on a loaded surface; see :func:`compute_icr`."""
+    """Run Algorithms 1-3 on a loaded surface; see :func:`compute_icr`.
+
+    ``contact_filter`` describes how ``surface`` was restricted (:meth:`ContactSurface.restricted`)
+    and is recorded in the result.
+    """
     from .errors import ParameterError, check_range
     from .regions import COVERAGES
 
@@ -85,6 +90,7 @@ def run_pipeline(
         },
         warnings=tuple(notes),
         version=_version(),
+        contact_filter=contact_filter,
     )
     return Pipeline(surface, search, opt, regions, result)
 

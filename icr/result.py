@@ -54,6 +54,9 @@ class IcrResult:
         What the result should be read with (mesh estimates, near-symmetry).
     version : str
         Version of the icr package that made it.
+    contact_filter : dict or None
+        How contacts were restricted beyond the mesh's non-degenerate faces, e.g. to the faces
+        a fingertip of some radius can reach: ``{"reason": str, "allowed_faces": int, ...}``.
     """
 
     mesh: dict
@@ -73,6 +76,7 @@ class IcrResult:
     timings_s: dict
     warnings: tuple[str, ...] = ()
     version: str = ""
+    contact_filter: dict | None = None
 
     @property
     def quality(self) -> float:
@@ -195,6 +199,7 @@ def load_result(path) -> IcrResult:
             timings_s=dict(d["timings_s"]),
             warnings=tuple(d.get("warnings", ())),
             version=str(d.get("version", "")),
+            contact_filter=d.get("contact_filter"),
         )
     except (TypeError, KeyError, ValueError) as exc:
         raise ResultFileError(f"{path} has a malformed field ({exc})") from None

@@ -1,7 +1,39 @@
 """The MuJoCo physics harness that validates ICR results (built on :mod:`icr`).
 
-Not built yet: it is the physics-validation issue. This package exists so that the distribution's
-layout (``icr`` core, ``sim`` physics) is fixed from the start.
+Seven frictionless point fingers (small spheres on slide joints, driven by position actuators)
+are placed on the real mesh with coal, hold the object with balanced preloads, and resist one
+perturbation wrench per trial; the object is held when it barely moves and every finger keeps
+contact. Negative controls (grasps that are not force closure) go through the same harness.
 """
 
-__all__: list[str] = []
+from .config import SimConfig
+from .physical import physical_icr
+from .placement import ObjectProximity, Placement, reachable_faces
+from .sampling import SampledGrasp, sample_controls, sample_region_grasps
+from .scene import Scene, build_scene, object_mass, preload_forces, resolve_config
+from .trials import FrictionalContactError, TrialResult, direction_set, run_trials
+from .validate import GraspOutcome, ValidationReport, surface_for_result, validate
+
+__all__ = [
+    "FrictionalContactError",
+    "GraspOutcome",
+    "ObjectProximity",
+    "Placement",
+    "SampledGrasp",
+    "Scene",
+    "SimConfig",
+    "TrialResult",
+    "ValidationReport",
+    "build_scene",
+    "direction_set",
+    "object_mass",
+    "physical_icr",
+    "preload_forces",
+    "reachable_faces",
+    "resolve_config",
+    "run_trials",
+    "sample_controls",
+    "sample_region_grasps",
+    "surface_for_result",
+    "validate",
+]

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, replace
 
+import numpy as np
+
 from icr.errors import ParameterError, check_range
 
 
@@ -16,8 +18,12 @@ class SimConfig:
     finger_radius : float or None, m
         Radius of each spherical fingertip; ``None``: 2 % of the object's torque length (see
         :meth:`resolved`).
-    finger_mass : float, kg
-        Mass of each fingertip on its slide joint.
+    finger_mass : float or None, kg
+        Mass of each fingertip on its slide joint; ``None``: the larger of
+        ``finger_kp * timestep**2`` (the actuator's natural frequency stays at or below one
+        radian per step) and half the object's mass (fingers much lighter than the object
+        chatter on it: on a 1 kg cube, 0.05 kg fingers lost contact at a third of the steps,
+        0.3 kg fingers never).
     finger_kp : float, N/m
         Stiffness of each finger's position actuator. It must dominate the destabilising
         stiffness of the preload on curved contacts (about preload / finger radius): at
@@ -47,13 +53,10 @@ class SimConfig:
     contact_timeconst : float, s
         MuJoCo contact ``solref`` time constant: 4 steps. At 2 steps (MuJoCo's stiffest) the
         contacts of light objects chattered and some held grasps slipped.
-    patch_radius : float
-        Collision geometry is built from the mesh faces within this multiple of the finger
-        radius around each contact.
     """
 
     finger_radius: float | None = None
-    finger_mass: float = 0.05
+    finger_mass: float | None = None
     finger_kp: float = 5.0e4
     finger_damping_ratio: float = 1.0
     grip_force: float = 10.0
@@ -66,19 +69,27 @@ class SimConfig:
     max_translation: float = 0.02
     max_rotation_deg: float = 2.0
     contact_timeconst: float = 0.004
-    patch_radius: float = 1.5
 
     def __post_init__(self):
         if self.finger_radius is not None:
             check_range("finger_radius", self.finger_radius, low=0, low_open=True, high=1.0)
-        for name in ("finger_mass", "finger_kp", "grip_force", "density",
-                     "timestep", "hold_time", "contact_timeconst", "max_translation",
-                     "max_rotation_deg"):
-            check_range(name, getattr(self, name), low=0, low_open=True, high=float("inf"),
-                        high_open=True)
+        if self.finger_mass is not None:
+            check_range("finger_mass", self.finger_mass, low=0, low_open=True, high=1e6)
+        for name in (
+            "finger_kp",
+            "grip_force",
+            "density",
+            "timestep",
+            "hold_time",
+            "contact_timeconst",
+            "max_translation",
+            "max_rotation_deg",
+        ):
+            check_range(
+                name, getattr(self, name), low=0, low_open=True, high=float("inf"), high_open=True
+            )
         check_range("beta", self.beta, low=0, high=float("inf"), high_open=True)
         check_range("finger_damping_ratio", self.finger_damping_ratio, low=0, high=10)
-        check_range("patch_radius", self.patch_radius, low=1, high=100)
         if not isinstance(self.n_directions, int) or self.n_directions < 12:
             raise ParameterError(
                 f"n_directions must be an integer >= 12 (the +/- six axes come first); "
@@ -90,11 +101,26 @@ class SimConfig:
                 f"got {self.contact_timeconst}"
             )
 
-    def resolved(self, torque_length: float) -> SimConfig:
+    def resolved(self, torque_length: float, object_mass: float) -> SimConfig:
         """The config with the defaults that depend on the object filled in."""
-        if self.finger_radius is not None:
-            return self
-        return replace(self, finger_radius=0.02 * float(torque_length))
+        radius = self.finger_radius
+        if radius is None:
+            radius = 0.02 * float(torque_length)
+        mass = self.finger_mass
+        if mass is None:
+            mass = max(self.finger_kp * self.timestep**2, 0.5 * float(object_mass))
+        return replace(self, finger_radius=float(radius), finger_mass=float(mass))
+
+    def patch_radius(self, torque_length: float) -> float:
+        """Radius (m) around each contact within which the collision geometry is exact: the
+        finger radius plus the largest motion a held object may make (its translation and
+        rotation thresholds), so that a finger never runs off the modelled surface while the
+        verdict can still be "held"."""
+        motion = self.max_translation + np.radians(self.max_rotation_deg)
+        return float(self.finger_radius + motion * torque_length)
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+
+DEFAULT_CONFIG = SimConfig()

@@ -65,8 +65,9 @@ class ObjectProximity:
         tf = coal.Transform3s()
         tf.setTranslation(np.asarray(centre, dtype=float))
         res = coal.DistanceResult()
-        d = coal.distance(self._bvh, self._identity, coal.Sphere(float(radius)), tf,
-                          coal.DistanceRequest(), res)
+        d = coal.distance(
+            self._bvh, self._identity, coal.Sphere(float(radius)), tf, coal.DistanceRequest(), res
+        )
         normal = np.asarray(res.normal, dtype=float)
         if d > 0:  # coal's normal may be unset away from contact: use the nearest points
             gap = np.asarray(res.getNearestPoint2()) - np.asarray(res.getNearestPoint1())
@@ -96,24 +97,28 @@ class ObjectProximity:
                 continue
             angle = np.degrees(np.arccos(np.clip(normal @ -normals[i], -1, 1)))
             if angle > _MAX_ANGLE_DEG:
-                reasons.append(f"finger {i}: coal's contact normal is {angle:.2f} deg off the face "
-                               "normal")
+                reasons.append(
+                    f"finger {i}: coal's contact normal is {angle:.2f} deg off the face normal"
+                )
         gaps = np.linalg.norm(centres[:, None] - centres[None], axis=2) + np.eye(k) * 1e9
         i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
         if gaps[i, j] < 2 * radius:
-            reasons.append(f"fingers {min(i, j)} and {max(i, j)} overlap (centres "
-                           f"{gaps[i, j]:.3g} m apart, radius {radius:.3g} m)")
+            reasons.append(
+                f"fingers {min(i, j)} and {max(i, j)} overlap (centres "
+                f"{gaps[i, j]:.3g} m apart, radius {radius:.3g} m)"
+            )
         return Placement(not reasons, "; ".join(reasons) if reasons else "ok", centres, cp, cn)
 
 
-def reachable_faces(proximity: ObjectProximity, surface, radius: float, *,
-                    coverage: str = "centroid", progress=None) -> np.ndarray:
+def reachable_faces(
+    proximity: ObjectProximity, surface, radius: float, *, coverage: str = "centroid", progress=None
+) -> np.ndarray:
     """Faces a fingertip sphere of ``radius`` can touch without meeting the object elsewhere.
 
     The test of :meth:`ObjectProximity.place` at each face's centroid; with
     ``coverage="face"`` also near its three corners and three edge midpoints (inset by 1 % in
-    barycentric terms), a sampled approximation of "anywhere on the face". ``progress`` is called with the number of
-    faces done.
+    barycentric terms), a sampled approximation of "anywhere on the face". ``progress`` is
+    called with the number of faces done.
 
     Returns
     -------
@@ -133,8 +138,9 @@ def reachable_faces(proximity: ObjectProximity, surface, radius: float, *,
         ok = True
         for w in weights:
             p = w @ tri[f]
-            d, near, _, _ = proximity.sphere_distance(p - radius * surface.normals[f],
-                                                      radius * (1 - _SHRINK))
+            d, near, _, _ = proximity.sphere_distance(
+                p - radius * surface.normals[f], radius * (1 - _SHRINK)
+            )
             if d < want * (1 - _CLEARANCE_SLACK) or np.linalg.norm(near - p) > tol:
                 ok = False
                 break

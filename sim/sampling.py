@@ -70,8 +70,9 @@ def sample_region_grasps(surface, result, n: int, rng=None) -> list[SampledGrasp
     return out
 
 
-def sample_controls(surface, n: int, n_fingers: int = 7, rng=None,
-                    max_attempts: int = 1000) -> list[SampledGrasp]:
+def sample_controls(
+    surface, n: int, n_fingers: int = 7, rng=None, max_attempts: int = 1000
+) -> list[SampledGrasp]:
     """Random grasps over the whole surface (uniform by area) that are not force closure.
 
     Raises

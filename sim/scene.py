@@ -3,10 +3,11 @@
 - The object is a free body with the mass, centre of mass and inertia of the mesh at the given
   density (from trimesh). Its full mesh is a visual geom only.
 - MuJoCo collides a mesh geom as its convex hull, which fills the knight's concavities. So the
-  collision geometry is exact near the contacts instead: every mesh triangle within
-  ``patch_radius * finger_radius`` of a contact becomes a thin convex prism (the triangle and
+  collision geometry is exact near the contacts instead: every mesh triangle near a contact
+  becomes a thin convex prism (the triangle and
   its copy moved inward), and each finger collides only with its own prisms, through explicit
-  contact pairs with ``condim=1`` (frictionless).
+  contact pairs with ``condim=1`` (frictionless). The patch reaches as far as a held object may
+  move (:meth:`SimConfig.patch_radius`).
 - Each finger is a sphere on a slide joint along its contact's inward normal, driven by a
   position actuator whose target sits ``preload / kp`` beyond the surface, so that it pushes
   with its preload force while the object stays put.
@@ -85,6 +86,16 @@ def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
     return f, float(np.linalg.norm(w.T @ f) / grip_force)
 
 
+def resolve_config(config: SimConfig, surface) -> SimConfig:
+    """``config`` with the finger radius and mass that depend on the object filled in."""
+    return config.resolved(surface.torque_length, object_mass(surface.mesh, config.density))
+
+
+def object_mass(mesh: trimesh.Trimesh, density: float) -> float:
+    """Mass (kg) of the object at ``density`` (its convex hull's if it is not watertight)."""
+    return _mass_properties(mesh, density)[0]
+
+
 def _mass_properties(mesh: trimesh.Trimesh, density: float):
     body = mesh if mesh.is_watertight and mesh.volume > 0 else mesh.convex_hull
     props = body.copy()
@@ -94,14 +105,17 @@ def _mass_properties(mesh: trimesh.Trimesh, density: float):
 
 def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
     """The contact face, its edge neighbours, and the faces with a vertex within ``radius``
-    of ``point`` (a large face under the finger has no vertex near it, but is the contact)."""
+    of ``point`` (a large face under the finger has no vertex near it, but is the contact);
+    only faces turned towards the finger: the far side of a thin wall is within reach of the
+    radius, and its prisms would poke through the wall under the finger."""
     mesh = surface.mesh
     verts = tree.query_ball_point(point, r=radius)
     near = np.isin(mesh.faces, verts).any(axis=1)
-    near[face] = True
     nb = surface.neighbours
     near[nb.indices[nb.indptr[face] : nb.indptr[face + 1]]] = True
-    return np.flatnonzero(near & surface.valid | (np.arange(len(near)) == face))
+    near &= surface.valid & (surface.normals @ surface.normals[face] > 0)
+    near[face] = True
+    return np.flatnonzero(near)
 
 
 def _collision_pieces(surface, patch, finger, thickness):
@@ -113,8 +127,9 @@ def _collision_pieces(surface, patch, finger, thickness):
         yield f"patch{finger}_{f}", np.vstack([tri, tri + thickness * surface.normals[f]])
 
 
-def build_scene(surface, points, normals, centres, faces, config: SimConfig, *,
-                wrenches=None) -> Scene:
+def build_scene(
+    surface, points, normals, centres, faces, config: SimConfig, *, wrenches=None
+) -> Scene:
     """Build the MuJoCo scene of one grasp.
 
     Parameters
@@ -127,7 +142,7 @@ def build_scene(surface, points, normals, centres, faces, config: SimConfig, *,
     faces : (k,) int
         Contact faces.
     config : SimConfig
-        Resolved (``finger_radius`` set).
+        Resolved (:meth:`SimConfig.resolved`: finger radius and mass set).
     wrenches : (k, 6) float, optional
         Scaled contact wrenches for the preload; computed from the points if not given.
     """
@@ -143,7 +158,8 @@ def build_scene(surface, points, normals, centres, faces, config: SimConfig, *,
     spec.option.timestep = config.timestep
     spec.option.gravity = [0, 0, -9.81] if config.gravity else [0, 0, 0]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    # the object's inertia is explicit (from trimesh); the fingers' comes from their spheres
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_AUTO
     spec.visual.global_.offwidth = 1280
     spec.stat.extent = float(np.linalg.norm(mesh.extents))
     spec.stat.center = mesh.bounds.mean(axis=0).tolist()
@@ -154,17 +170,34 @@ def build_scene(surface, points, normals, centres, faces, config: SimConfig, *,
     obj.explicitinertial = True
     obj.mass = mass
     obj.ipos = com.tolist()
-    obj.fullinertia = [inertia[0, 0], inertia[1, 1], inertia[2, 2],
-                       inertia[0, 1], inertia[0, 2], inertia[1, 2]]
-    spec.add_mesh(name="object_visual", uservert=mesh.vertices.ravel().tolist(),
-                  userface=mesh.faces.ravel().tolist())
-    obj.add_geom(name="object_visual", type=mujoco.mjtGeom.mjGEOM_MESH,
-                 meshname="object_visual", contype=0, conaffinity=0, group=1,
-                 rgba=[0.75, 0.75, 0.78, 1])
+    obj.fullinertia = [
+        inertia[0, 0],
+        inertia[1, 1],
+        inertia[2, 2],
+        inertia[0, 1],
+        inertia[0, 2],
+        inertia[1, 2],
+    ]
+    spec.add_mesh(
+        name="object_visual",
+        uservert=mesh.vertices.ravel().tolist(),
+        userface=mesh.faces.ravel().tolist(),
+    )
+    obj.add_geom(
+        name="object_visual",
+        type=mujoco.mjtGeom.mjGEOM_MESH,
+        meshname="object_visual",
+        contype=0,
+        conaffinity=0,
+        group=1,
+        rgba=[0.75, 0.75, 0.78, 1],
+        mass=0,
+    )
 
     solref = [config.contact_timeconst, 1.0]
     solimp = [_SOLIMP[0], _SOLIMP[1], _SOLIMP[2] * r, 0.5, 2]
     thickness = r
+    patch_radius = config.patch_radius(surface.torque_length)
     tree = cKDTree(mesh.vertices)
     pair_fingers = []
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
@@ -172,28 +205,61 @@ def build_scene(surface, points, normals, centres, faces, config: SimConfig, *,
         n = normals[i]
         finger = spec.worldbody.add_body(name=f"finger{i}", pos=centres[i].tolist())
         finger.add_joint(name=f"finger{i}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=n.tolist())
-        finger.add_geom(name=f"finger{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
-                        mass=config.finger_mass, contype=0, conaffinity=0,
-                        rgba=[0.85, 0.25, 0.2, 1])
-        finger.explicitinertial = True
-        finger.mass = config.finger_mass
-        finger.inertia = [0.4 * config.finger_mass * r * r] * 3
-        finger.add_site(name=f"touch{i}", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[1.2 * r, 0, 0],
-                        rgba=[0, 0, 0, 0])
-        act = spec.add_actuator(name=f"finger{i}", target=f"finger{i}",
-                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        finger.add_geom(
+            name=f"finger{i}",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[r, 0, 0],
+            mass=config.finger_mass,
+            contype=0,
+            conaffinity=0,
+            rgba=[0.85, 0.25, 0.2, 1],
+        )
+        finger.add_site(
+            name=f"touch{i}",
+            type=mujoco.mjtGeom.mjGEOM_SPHERE,
+            size=[1.2 * r, 0, 0],
+            rgba=[0, 0, 0, 0],
+        )
+        act = spec.add_actuator(
+            name=f"finger{i}", target=f"finger{i}", trntype=mujoco.mjtTrn.mjTRN_JOINT
+        )
         act.set_to_position(kp=config.finger_kp, kv=kv)
-        spec.add_sensor(name=f"touch{i}", type=mujoco.mjtSensor.mjSENS_TOUCH,
-                        objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"touch{i}")
-        patch = _patch_faces(surface, tree, int(faces[i]), points[i], config.patch_radius * r)
+        spec.add_sensor(
+            name=f"touch{i}",
+            type=mujoco.mjtSensor.mjSENS_TOUCH,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"touch{i}",
+        )
+        patch = _patch_faces(surface, tree, int(faces[i]), points[i], patch_radius)
         for name, verts in _collision_pieces(surface, patch, i, thickness):
             spec.add_mesh(name=name, uservert=verts.ravel().tolist())
-            obj.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=name,
-                         contype=0, conaffinity=0, group=3, rgba=[0.2, 0.5, 0.9, 0.4])
-            spec.add_pair(geomname1=name, geomname2=f"finger{i}", condim=1, solref=solref,
-                          solimp=solimp, margin=_MARGIN * r)
+            obj.add_geom(
+                name=name,
+                type=mujoco.mjtGeom.mjGEOM_MESH,
+                meshname=name,
+                contype=0,
+                conaffinity=0,
+                group=3,
+                rgba=[0.2, 0.5, 0.9, 0.4],
+            )
+            spec.add_pair(
+                geomname1=name,
+                geomname2=f"finger{i}",
+                condim=1,
+                solref=solref,
+                solimp=solimp,
+                margin=_MARGIN * r,
+            )
             pair_fingers.append(i)
     model = spec.compile()
     ctrl = preload / config.finger_kp
-    return Scene(spec=spec, model=model, preload=preload, balance_residual=residual, ctrl=ctrl,
-                 mass=mass, com=com, pair_fingers=np.array(pair_fingers))
+    return Scene(
+        spec=spec,
+        model=model,
+        preload=preload,
+        balance_residual=residual,
+        ctrl=ctrl,
+        mass=mass,
+        com=com,
+        pair_fingers=np.array(pair_fingers),
+    )

@@ -1,6 +1,6 @@
 """Perturbation trials of one grasp scene, batched with ``mujoco.rollout``.
 
-A trial settles the grip for ``settle_time`` (the preloads balance exactly for a force-closure
+A trial ramps the grip up and lets it settle (the preloads balance exactly for a force-closure
 grasp), then applies one perturbation wrench at the object's centre of mass through
 ``xfrc_applied`` for ``hold_time``. The object is held when its centre of mass moves less than
 ``max_translation * torque_length``, it turns less than ``max_rotation_deg``, and every finger
@@ -20,7 +20,10 @@ from icr.errors import IcrError
 from .config import SimConfig
 from .scene import Scene
 
-SETTLE_TIME = 0.02  # s of grip before the perturbation starts
+# The grip ramps up over RAMP_TIME (a step load makes the fingers bounce on heavy objects),
+# then settles until SETTLE_TIME, when the perturbation starts.
+RAMP_TIME = 0.03  # s
+SETTLE_TIME = 0.05  # s
 
 
 class FrictionalContactError(IcrError):
@@ -77,8 +80,9 @@ def contact_dims(model, data) -> int:
     return int(max((data.contact[k].dim for k in range(data.ncon)), default=0))
 
 
-def run_trials(scene: Scene, directions, magnitude: float, torque_length: float,
-               config: SimConfig, datas) -> tuple[list[TrialResult], int]:
+def run_trials(
+    scene: Scene, directions, magnitude: float, torque_length: float, config: SimConfig, datas
+) -> tuple[list[TrialResult], int]:
     """Run every direction on one scene.
 
     Parameters
@@ -107,7 +111,6 @@ def run_trials(scene: Scene, directions, magnitude: float, torque_length: float,
     """
     model = scene.model
     d0 = mujoco.MjData(model)
-    d0.ctrl[:] = scene.ctrl
     mujoco.mj_forward(model, d0)
     max_dim = contact_dims(model, d0)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -123,11 +126,14 @@ def run_trials(scene: Scene, directions, magnitude: float, torque_length: float,
     wrench = np.asarray(directions, dtype=float) * magnitude
     wrench[:, 3:] *= torque_length  # physical torque
     control = np.zeros((len(wrench), nstep, ncontrol))
+    n_ramp = round(RAMP_TIME / config.timestep)
     control[:, :, : model.nu] = scene.ctrl
+    control[:, :n_ramp, : model.nu] *= np.linspace(0, 1, n_ramp)[None, :, None]
     xfrc = model.nu + 6 * obj
     control[:, n_settle:, xfrc : xfrc + 6] = wrench[:, None, :]
-    state, sensordata = rollout.rollout(model, datas, state0[None, :], control,
-                                        control_spec=cspec, nstep=nstep)
+    state, sensordata = rollout.rollout(
+        model, datas, state0[None, :], control, control_spec=cspec, nstep=nstep
+    )
 
     qpos = state[:, :, 1 : 1 + model.nq]  # FULLPHYSICS starts with time
     pos, quat = qpos[:, :, 0:3], qpos[:, :, 3:7]
@@ -148,8 +154,13 @@ def run_trials(scene: Scene, directions, magnitude: float, torque_length: float,
             f"a contact with dim={max_dim} appeared: the harness models frictionless contacts "
             "only (condim=1 on every contact pair)"
         )
-    held = (trans < config.max_translation * torque_length) & (
-        rot < config.max_rotation_deg) & touching
-    results = [TrialResult(k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]))
-               for k in range(len(wrench))]
+    held = (
+        (trans < config.max_translation * torque_length)
+        & (rot < config.max_rotation_deg)
+        & touching
+    )
+    results = [
+        TrialResult(k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]))
+        for k in range(len(wrench))
+    ]
     return results, max_dim

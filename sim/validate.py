@@ -1,0 +1,244 @@
+"""Validation of an ICR result in physics: sample, place, simulate, judge, report.
+
+The report (``"schema": "icr-validation/1"``) holds the result it used, the full config, the
+direction set and, per grasp, its kind, faces, points, normals, analytic quality, placement,
+verdict and every trial, with a summary of the counts.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+import icr
+from icr.grasp import as_rng
+
+from .config import DEFAULT_CONFIG, SimConfig
+from .placement import ObjectProximity, reachable_faces
+from .sampling import SampledGrasp, sample_controls, sample_region_grasps
+from .scene import build_scene, resolve_config
+from .trials import TrialResult, direction_set, run_trials
+
+SCHEMA = "icr-validation/1"
+
+
+@dataclass(frozen=True)
+class GraspOutcome:
+    """One tested grasp: what it was, whether it could be placed, and its trials."""
+
+    grasp: SampledGrasp
+    placement: str
+    preload: tuple[float, ...] = ()
+    balance_residual: float | None = None
+    trials: tuple[TrialResult, ...] = ()
+
+    @property
+    def placed(self) -> bool:
+        return self.placement == "ok"
+
+    @property
+    def held(self) -> bool:
+        """Held in every direction (False when not placed)."""
+        return self.placed and all(t.held for t in self.trials)
+
+    def to_dict(self) -> dict:
+        g = self.grasp
+        return {
+            "kind": g.kind,
+            "faces": g.faces.tolist(),
+            "points": g.points.tolist(),
+            "normals": g.normals.tolist(),
+            "quality": g.quality,
+            "placement": self.placement,
+            "preload_N": list(self.preload),
+            "balance_residual": self.balance_residual,
+            "held": self.held if self.placed else None,
+            "trials": [asdict(t) for t in self.trials],
+        }
+
+
+@dataclass(frozen=True)
+class ValidationReport:
+    """Outcome of :func:`validate`."""
+
+    result: icr.IcrResult
+    result_path: str | None
+    config: SimConfig
+    directions: np.ndarray
+    magnitude: float
+    outcomes: tuple[GraspOutcome, ...]
+    max_contact_dim: int
+    seconds: float
+    seed: int
+    versions: dict = field(default_factory=dict)
+
+    def counts(self, kind: str) -> dict:
+        rows = [o for o in self.outcomes if o.grasp.kind == kind]
+        placed = [o for o in rows if o.placed]
+        return {
+            "sampled": len(rows),
+            "placed": len(placed),
+            "not_placed": len(rows) - len(placed),
+            "held_all_directions": sum(o.held for o in placed),
+            "escaped": sum(not o.held for o in placed),
+            "trials": sum(len(o.trials) for o in placed),
+            "trials_held": sum(t.held for o in placed for t in o.trials),
+        }
+
+    @property
+    def n_trials(self) -> int:
+        return sum(len(o.trials) for o in self.outcomes)
+
+    def summary(self) -> dict:
+        return {
+            "icr": self.counts("icr"),
+            "control": self.counts("control"),
+            "max_contact_dim": self.max_contact_dim,
+            "trials": self.n_trials,
+            "wall_time_s": self.seconds,
+            "trials_per_second": self.n_trials / self.seconds if self.seconds > 0 else 0.0,
+        }
+
+    def to_dict(self) -> dict:
+        return {
+            "schema": SCHEMA,
+            "result_path": self.result_path,
+            "result": self.result.to_dict(),
+            "config": self.config.to_dict(),
+            "seed": self.seed,
+            "perturbation_magnitude": self.magnitude,
+            "directions": self.directions.tolist(),
+            "grasps": [o.to_dict() for o in self.outcomes],
+            "summary": self.summary(),
+            "versions": self.versions,
+        }
+
+    def save(self, path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        return path
+
+
+def surface_for_result(result: icr.IcrResult, mesh=None) -> icr.ContactSurface:
+    """The contact surface a result was computed on, from its mesh file (checked by hash)."""
+    source = mesh if mesh is not None else result.mesh.get("path")
+    if source is None:
+        raise icr.ResultFileError("the result names no mesh file; pass the mesh explicitly")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        surface = icr.load_surface(source, torque_length=result.torque_length)
+    if surface.n_faces != result.mesh.get("n_faces"):
+        raise icr.ResultFileError(
+            f"the mesh {source} has {surface.n_faces} faces, the result was made on "
+            f"{result.mesh.get('n_faces')}: not the same mesh"
+        )
+    sha = result.mesh.get("sha256")
+    if sha and surface.sha256 and sha != surface.sha256:
+        raise icr.ResultFileError(f"the mesh {source} differs from the one of the result (sha256)")
+    return surface
+
+
+def _versions() -> dict:
+    import coal
+
+    return {
+        "icr": icr.__version__,
+        "numpy": np.__version__,
+        "mujoco": mujoco.__version__,
+        "coal": getattr(coal, "__version__", "unknown"),
+    }
+
+
+def validate(
+    result: icr.IcrResult,
+    *,
+    surface: icr.ContactSurface | None = None,
+    config: SimConfig = DEFAULT_CONFIG,
+    n_samples: int = 200,
+    n_controls: int = 200,
+    seed: int = 0,
+    n_threads: int = 2,
+    result_path: str | None = None,
+    progress=None,
+) -> ValidationReport:
+    """Test grasps drawn from an ICR result, and negative controls, in MuJoCo.
+
+    Parameters
+    ----------
+    result : icr.IcrResult
+    surface : icr.ContactSurface, optional
+        Default: loaded from the result's mesh file.
+    config : SimConfig
+    n_samples, n_controls : int
+        ICR grasps (one contact per region) and random non-force-closure grasps to test.
+    seed : int
+        Seeds the samples and the random directions.
+    n_threads : int
+        Threads of ``mujoco.rollout``.
+    progress : callable, optional
+        Called with 1 after each grasp.
+
+    Returns
+    -------
+    ValidationReport
+    """
+    t0 = time.perf_counter()
+    icr.errors.check_range("n_samples", n_samples, low=0)
+    icr.errors.check_range("n_controls", n_controls, low=0)
+    icr.errors.check_range("n_threads", n_threads, low=1, high=64)
+    if surface is None:
+        surface = surface_for_result(result)
+    config = resolve_config(config, surface)
+    rng = as_rng(seed)
+    directions = direction_set(config.n_directions, rng)
+    magnitude = config.beta * result.min_quality * config.grip_force
+    proximity = ObjectProximity(surface.mesh)
+
+    grasps = sample_region_grasps(surface, result, n_samples, rng)
+    if n_controls:
+        reach = reachable_faces(proximity, surface, config.finger_radius)
+        grasps += sample_controls(
+            surface.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
+        )
+    outcomes, max_dim = [], 0
+    for g in grasps:
+        placement = proximity.place(g.points, g.normals, config.finger_radius)
+        if not placement.ok:
+            outcomes.append(GraspOutcome(g, placement.reason))
+        else:
+            scene = build_scene(surface, g.points, g.normals, placement.centres, g.faces, config)
+            datas = [mujoco.MjData(scene.model) for _ in range(n_threads)]
+            trials, dim = run_trials(
+                scene, directions, magnitude, surface.torque_length, config, datas
+            )
+            max_dim = max(max_dim, dim)
+            outcomes.append(
+                GraspOutcome(
+                    g,
+                    "ok",
+                    tuple(float(f) for f in scene.preload),
+                    scene.balance_residual,
+                    tuple(trials),
+                )
+            )
+        if progress:
+            progress(1)
+    return ValidationReport(
+        result=result,
+        result_path=result_path,
+        config=config,
+        directions=directions,
+        magnitude=magnitude,
+        outcomes=tuple(outcomes),
+        max_contact_dim=max_dim,
+        seconds=time.perf_counter() - t0,
+        seed=seed,
+        versions=_versions(),
+    )

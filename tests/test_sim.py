@@ -1,0 +1,217 @@
+"""The physics harness: known grasps hold or escape, contacts are frictionless and agree with
+coal, placement refuses what a finger cannot reach, and a run repeats for a seed."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import mujoco
+import numpy as np
+import pytest
+import trimesh
+from conftest import MODELS, shared_mesh
+from trimesh.triangles import points_to_barycentric
+
+import icr
+import sim
+
+CUBE = 0.1  # m
+# the hand-built seven-contact form closure of tests/test_quality.py, on a 10 cm cube, in
+# units of half the edge
+CUBE_CONTACTS = [
+    ((-1, -0.5, -0.5), (1, 0, 0)),
+    ((1, 0.5, 0.5), (-1, 0, 0)),
+    ((0, -1, 0), (0, 1, 0)),
+    ((0.5, 1, 0.5), (0, -1, 0)),
+    ((-0.5, 0.5, -1), (0, 0, 1)),
+    ((0.5, -0.5, -1), (0, 0, 1)),
+    ((0.5, 0.5, 1), (0, 0, -1)),
+]
+FAST = sim.SimConfig(n_directions=12, hold_time=0.1)
+
+
+def _cube_surface():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return icr.load_surface(trimesh.creation.box((CUBE, CUBE, CUBE)))
+
+
+def _face_of(surface, point):
+    tri = surface.mesh.triangles
+    bary = points_to_barycentric(tri, np.repeat(point[None], len(tri), axis=0))
+    on_plane = np.abs(np.einsum("fd,fd->f", surface.normals, tri[:, 0] - point)) < 1e-12
+    inside = np.all(bary >= -1e-12, axis=1) & on_plane
+    return int(np.flatnonzero(inside)[0])
+
+
+def _cube_grasp(surface, drop=None):
+    points = np.array([p for p, _ in CUBE_CONTACTS], dtype=float) * CUBE / 2
+    normals = np.array([n for _, n in CUBE_CONTACTS], dtype=float)
+    keep = [k for k in range(7) if k != drop]
+    points, normals = points[keep], normals[keep]
+    faces = np.array([_face_of(surface, p) for p in points])
+    np.testing.assert_allclose(surface.normals[faces], normals, atol=1e-12)
+    return points, normals, faces
+
+
+def _trials(surface, points, normals, faces, config, magnitude):
+    config = sim.resolve_config(config, surface)
+    placement = sim.ObjectProximity(surface.mesh).place(points, normals, config.finger_radius)
+    assert placement.ok, placement.reason
+    scene = sim.build_scene(surface, points, normals, placement.centres, faces, config)
+    dirs = sim.direction_set(config.n_directions, np.random.default_rng(0))
+    datas = [mujoco.MjData(scene.model)]
+    return scene, *sim.run_trials(scene, dirs, magnitude, surface.torque_length, config, datas)
+
+
+def test_hand_built_form_closure_holds_in_every_direction():
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    q = icr.grasp_quality(surface.wrenches_at(points, faces))
+    assert q > 0
+    magnitude = FAST.beta * q * FAST.grip_force
+    scene, trials, max_dim = _trials(surface, points, normals, faces, FAST, magnitude)
+    assert scene.balance_residual < 1e-9  # force closure: the preloads balance exactly
+    assert all(t.held for t in trials), [(t.direction, t.max_translation) for t in trials]
+    assert max_dim == 1
+
+
+def test_removing_a_finger_lets_the_object_escape():
+    surface = _cube_surface()
+    full = _cube_grasp(surface)
+    q = icr.grasp_quality(surface.wrenches_at(full[0], full[2]))
+    magnitude = FAST.beta * q * FAST.grip_force
+    for drop in (0, 4):
+        points, normals, faces = _cube_grasp(surface, drop=drop)
+        scene, trials, _ = _trials(surface, points, normals, faces, FAST, magnitude)
+        assert scene.balance_residual > 1e-3  # six contacts cannot balance their preloads
+        assert not any(t.held for t in trials)
+
+
+def test_frictional_contact_is_refused():
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    config = sim.resolve_config(FAST, surface)
+    placement = sim.ObjectProximity(surface.mesh).place(points, normals, config.finger_radius)
+    scene = sim.build_scene(surface, points, normals, placement.centres, faces, config)
+    scene.model.pair_dim[:] = 3  # as if a pair had been given friction
+    dirs = sim.direction_set(12, np.random.default_rng(0))
+    with pytest.raises(sim.FrictionalContactError, match="dim=3"):
+        sim.run_trials(
+            scene, dirs, 0.0, surface.torque_length, config, [mujoco.MjData(scene.model)]
+        )
+
+
+def _contact_agreement(surface, result, config, n):
+    config = sim.resolve_config(config, surface)
+    prox = sim.ObjectProximity(surface.mesh)
+    worst_pos, worst_deg, checked = 0.0, 0.0, 0
+    for g in sim.sample_region_grasps(surface, result, n, rng=0):
+        pl = prox.place(g.points, g.normals, config.finger_radius)
+        if not pl.ok:
+            continue
+        scene = sim.build_scene(surface, g.points, g.normals, pl.centres, g.faces, config)
+        data = mujoco.MjData(scene.model)
+        data.ctrl[:] = scene.ctrl
+        mujoco.mj_forward(scene.model, data)
+        for i in range(len(g.points)):
+            finger = scene.model.geom(f"finger{i}").id
+            con = [c for c in data.contact[: data.ncon] if finger in (c.geom1, c.geom2)]
+            assert con, f"finger {i} has no MuJoCo contact at the initial state"
+            c = min(con, key=lambda c: c.dist)
+            normal = c.frame[:3] * (1 if c.geom2 == finger else -1)  # object -> finger
+            surface_point = c.pos - normal * c.dist / 2  # MuJoCo's pos is the midpoint
+            worst_pos = max(worst_pos, np.linalg.norm(surface_point - pl.coal_points[i]))
+            cos = np.clip(normal @ pl.coal_normals[i], -1, 1)
+            worst_deg = max(worst_deg, np.degrees(np.arccos(cos)))
+            checked += 1
+    return worst_pos, worst_deg, checked
+
+
+def _physical_result(path, config):
+    return sim.physical_icr(path, alpha=0.5, seed=0, config=config).result
+
+
+@pytest.mark.parametrize("name", ["knight", "mug"])
+def test_mujoco_contacts_agree_with_coal(name):
+    path = MODELS / "knight.obj" if name == "knight" else shared_mesh("ycb/025_mug.obj")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        surface = icr.load_surface(path)
+    result = _physical_result(path, FAST)
+    worst_pos, worst_deg, checked = _contact_agreement(surface, result, FAST, 5)
+    assert checked >= 21
+    # the issue's bar: 0.1 % of the torque length and 1 degree
+    assert worst_pos < 1e-3 * surface.torque_length, worst_pos
+    assert worst_deg < 1.0, worst_deg
+
+
+def test_placement_refuses_a_finger_in_a_narrow_concavity(knight_surface):
+    config = sim.resolve_config(FAST, knight_surface)
+    prox = sim.ObjectProximity(knight_surface.mesh)
+    reach = sim.reachable_faces(prox, knight_surface, config.finger_radius)
+    blocked = np.flatnonzero(~reach & knight_surface.valid)
+    assert blocked.size > 0, "the knight has creases narrower than a 0.8 mm fingertip"
+    f = int(blocked[0])
+    others = np.flatnonzero(reach)[[0, 500, 1000, 1500, 2000, 2500]]
+    faces = np.concatenate([[f], others])
+    pl = prox.place(
+        knight_surface.points[faces], knight_surface.normals[faces], config.finger_radius
+    )
+    assert not pl.ok
+    assert pl.reason.startswith("finger 0 meets the object elsewhere")
+
+
+def test_overlapping_fingers_are_refused(box_surface):
+    config = sim.resolve_config(FAST, box_surface)
+    prox = sim.ObjectProximity(box_surface.mesh)
+    # two neighbouring 1 cm cells of the same side: centres 1 cm apart, fingers 6.5 mm wide
+    a = 0
+    b = int(box_surface.neighbours.indices[box_surface.neighbours.indptr[a]])
+    pts = box_surface.points[[a, b]]
+    r = 0.75 * np.linalg.norm(pts[0] - pts[1])
+    pl = prox.place(pts, box_surface.normals[[a, b]], r)
+    assert not pl.ok and "overlap" in pl.reason
+    assert config.finger_radius < r
+
+
+def test_validation_repeats_for_a_seed(box_surface):
+    result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, coverage="face", seed=1)
+    runs = [
+        sim.validate(
+            result, surface=box_surface, config=FAST, n_samples=2, n_controls=2, seed=3, n_threads=1
+        ).to_dict()
+        for _ in range(2)
+    ]
+    for r in runs:
+        r["summary"].pop("wall_time_s")
+        r["summary"].pop("trials_per_second")
+    assert runs[0] == runs[1]
+    s = runs[0]["summary"]
+    assert s["icr"]["held_all_directions"] == s["icr"]["placed"] == 2
+    assert s["control"]["held_all_directions"] == 0
+    assert s["max_contact_dim"] == 1
+
+
+def test_preload_balances_force_closure_exactly(knight_surface):
+    result = icr.run_pipeline(knight_surface, seed=0).result
+    w = knight_surface.wrenches[list(result.grasp.faces)]
+    f, residual = sim.preload_forces(w, 10.0)
+    assert residual < 1e-9 and np.all(f >= 0)
+    np.testing.assert_allclose(f.sum(), 10.0, rtol=1e-12)
+    # seven wrenches in R^6 balance along one direction only: the origin's barycentric coords
+    inv = icr.quality.simplex_inverse(w)
+    np.testing.assert_allclose(f / f.sum(), inv[:, 6], atol=1e-9)
+
+
+def test_config_rejects_bad_values():
+    with pytest.raises(icr.ParameterError, match="grip_force"):
+        sim.SimConfig(grip_force=-1)
+    with pytest.raises(icr.ParameterError, match="n_directions"):
+        sim.SimConfig(n_directions=4)
+    with pytest.raises(icr.ParameterError, match="contact_timeconst"):
+        sim.SimConfig(timestep=0.01)
+    resolved = dataclasses.replace(FAST, finger_radius=None).resolved(0.5, 4.0)
+    assert resolved.finger_radius == 0.01 and resolved.finger_mass == 2.0
+    assert FAST.resolved(0.5, 1e-3).finger_mass == FAST.finger_kp * FAST.timestep**2
