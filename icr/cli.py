@@ -68,10 +68,23 @@ def _histogram(p, plot_path: Path, samples: int, seed: int):
     return plot_quality_histogram(q, p.result, plot_path, sampled=sampled), q
 
 
+def _png(path):
+    """The picture path of a --plot option: PNG, the suffix added when missing."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix == "":
+        return p.with_suffix(".png")
+    if p.suffix.lower() != ".png":
+        raise IcrError(f"--plot must name a .png file; got {path}")
+    return p
+
+
 def cmd_regions(args) -> int:
     from .pipeline import run_pipeline
     from .plots import plot_convergence, plot_regions
 
+    args.plot = _png(args.plot)
     mesh = Path(args.mesh) if args.mesh else _default_mesh()
     t0 = time.perf_counter()
     surface = _load(mesh, args.torque_length)
@@ -202,6 +215,7 @@ def cmd_validate(args) -> int:
 
     from .result import load_result
 
+    args.plot = _png(args.plot)
     result = load_result(args.result)
     surface = surface_for_result(result)
     report = _run_validation(result, surface, args, result_path=str(args.result))

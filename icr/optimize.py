@@ -37,6 +37,7 @@ from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 METHODS = ("first", "steepest")
 COVERAGES = ("centroid", "face")
+FACE_PHASE_FLOOR = 0.5
 _FIRST_CHUNK = 32  # first block of candidates scored by the first-improvement rule
 _FULL_CHUNK = 4096  # largest block scored at once (bounds memory)
 
@@ -52,12 +53,13 @@ class OptimizationResult:
     iterations : int
         Improvements made.
     qualities : tuple of float
-        The maximised quality (centroid or face quality) before the first and after each
-        improvement (increasing).
+        Centroid quality before the first and after each improvement (increasing).
     method : str
         ``"steepest"`` or ``"first"``.
     seconds : float
         Wall time.
+    face_qualities : tuple of float
+        With ``coverage="face"``, the face quality through the second phase (increasing).
     """
 
     grasp: Grasp
@@ -65,9 +67,10 @@ class OptimizationResult:
     qualities: tuple[float, ...]
     method: str
     seconds: float
+    face_qualities: tuple[float, ...] = ()
 
 
-def _best_replacement_simplex(inv, facets, affine, method, rng, tolerances):
+def _best_replacement_simplex(inv, facets, affine, norms2, faces_pos, method, rng, tolerances):
     """(candidate position, vertex position) of the move chosen for the centroid quality."""
     jstar = int(np.argmin(facets.distances))
     q = facets.distances[jstar]
@@ -82,8 +85,12 @@ def _best_replacement_simplex(inv, facets, affine, method, rng, tolerances):
     if verts.size == 0:
         return None
 
+    col2 = norms2[faces_pos]
+
     def score(block):
-        return replacement_scores(inv, (inv @ affine[:, block]).T, verts, tolerances)
+        return replacement_scores(
+            inv, (inv @ affine[:, block]).T, verts, tolerances, column_norms=(col2, norms2[block])
+        )
 
     return _scan(beyond, score, verts, threshold, method, rng)
 
@@ -124,8 +131,11 @@ def _face_state(inv, facets, surface, faces):
     return float(dist.flat[flat]), excess, owner, flat // dist.shape[1]
 
 
-def _best_face_replacement(inv, facets, surface, faces, method, rng, tolerances):
-    """(candidate position, vertex position) of the move chosen for the face quality."""
+def _best_face_replacement(
+    inv, facets, surface, faces, norms2, faces_pos, floor, method, rng, tolerances
+):
+    """(candidate position, vertex position) of the move chosen for the face quality, keeping
+    the centroid quality above ``floor``."""
     qf, excess, owner, jstar = _face_state(inv, facets, surface, faces)
     threshold = qf + tolerances.improvement * max(abs(qf), 1e-12)
     # the facet opposite i survives replacing i, with its terms over the other fingers' faces
@@ -137,6 +147,7 @@ def _best_face_replacement(inv, facets, surface, faces, method, rng, tolerances)
     cand = surface.candidates
     pool = np.flatnonzero(~np.isin(cand, faces))
     affine = surface.candidate_affine
+    col2 = norms2[faces_pos]
 
     def score(block):
         cols = (3 * cand[block][:, None] + np.arange(3)).ravel()
@@ -144,39 +155,60 @@ def _best_face_replacement(inv, facets, surface, faces, method, rng, tolerances)
         cexcess = cexcess.reshape(7, len(block), 3).transpose(1, 0, 2)
         coords = (inv @ affine[:, block]).T
         return face_replacement_scores(
-            inv, coords, excess, owner, cexcess, verts, threshold, tolerances
+            inv,
+            coords,
+            excess,
+            owner,
+            cexcess,
+            verts,
+            threshold,
+            tolerances,
+            column_norms=(col2, norms2[block]),
+            min_quality=floor,
         )
 
     return _scan(pool, score, verts, threshold, method, rng)
 
 
-def _optimize_simplex(surface, faces, method, rng, max_iterations, coverage, tolerances):
+def _optimize_simplex(
+    surface, faces, method, rng, max_iterations, objective, tolerances, floor=0.0
+):
+    """Algorithm 2 on seven fingers for the centroid or the face quality ("objective")."""
     w_all = surface.wrenches
     cand = surface.candidates
+    affine = surface.candidate_affine
+    norms2 = (affine**2).sum(axis=0)
+    position = np.full(surface.n_faces, -1)
+    position[cand] = np.arange(len(cand))
     inv = simplex_inverse(w_all[faces], tolerances)
     facets = simplex_facets(inv)
 
-    def objective():
-        if coverage == "face":
+    def value():
+        if objective == "face":
             return _face_state(inv, facets, surface, faces)[0]
         return facets.quality
 
-    qualities = [objective()]
+    qualities = [value()]
     for _ in range(max_iterations):
-        if coverage == "face":
-            move = _best_face_replacement(inv, facets, surface, faces, method, rng, tolerances)
+        if objective == "face":
+            move = _best_face_replacement(
+                inv, facets, surface, faces, norms2, position[faces], floor, method, rng, tolerances
+            )
         else:
             move = _best_replacement_simplex(
-                inv, facets, surface.candidate_affine, method, rng, tolerances
+                inv, facets, affine, norms2, position[faces], method, rng, tolerances
             )
         if move is None:
             break
         c, i = move
-        faces = faces.copy()
-        faces[i] = cand[c]
-        inv = simplex_inverse(w_all[faces], tolerances)  # from scratch: no drift
+        trial = faces.copy()
+        trial[i] = cand[c]
+        new_inv = simplex_inverse(w_all[trial], tolerances)  # from scratch: no drift
+        if new_inv is None:  # the move was scored conditioned; rounding said otherwise
+            break
+        faces, inv = trial, new_inv
         facets = simplex_facets(inv)
-        qualities.append(objective())
+        qualities.append(value())
     return faces, qualities
 
 
@@ -190,6 +222,8 @@ def _hull_objective(facets, surface, faces, coverage):
     best = (np.inf, 0)
     for k in range(len(faces)):
         inc = facets.incident(k)
+        if inc.size == 0:  # interior finger: unconstrained
+            continue
         vals = reach[k][:, inc].min(axis=0)
         j = int(np.argmin(vals))
         if vals[j] < best[0]:
@@ -197,7 +231,7 @@ def _hull_objective(facets, surface, faces, coverage):
     return best
 
 
-def _optimize_hull(surface, faces, method, rng, max_iterations, coverage, tolerances):
+def _optimize_hull(surface, faces, method, rng, max_iterations, coverage, tolerances, floor=0.0):
     """Algorithm 2 for more than seven fingers, with qhull for every candidate hull.
 
     A pre-screen skips candidate moves that cannot improve: for any unit ``u`` the new quality
@@ -232,7 +266,7 @@ def _optimize_hull(surface, faces, method, rng, max_iterations, coverage, tolera
             trial = faces.copy()
             trial[i] = cand[r]
             f = hull_facets(w_all[trial], tolerances)
-            if f is None or f.quality <= 0:
+            if f is None or f.quality <= floor:
                 continue
             v, j = _hull_objective(f, surface, trial, coverage)
             if v > best[0]:
@@ -267,9 +301,12 @@ def optimize_grasp(
         The paper's first improvement in random order (default: it reached the higher quality
         on the bundled models, see the benchmark), or steepest ascent.
     coverage : {"centroid", "face"}
-        What is maximised: the quality of the face centroids (the paper), or the face quality,
-        guaranteed wherever on its faces each finger touches (:func:`icr.quality.face_quality`),
-        which is what regions with ``coverage="face"`` are built on.
+        ``"centroid"`` maximises the quality of the face centroids (the paper). ``"face"`` then
+        goes on to maximise the face quality, guaranteed wherever on its faces each finger
+        touches (:func:`icr.quality.face_quality`), which is what regions with
+        ``coverage="face"`` are built on; moves in that second phase keep the centroid quality
+        above ``FACE_PHASE_FLOOR`` times the first phase's optimum (while the face quality is
+        negative, a flatter simplex would raise it towards zero).
     rng : numpy.random.Generator, int or None
         Candidate order of the first-improvement rule.
     max_iterations : int
@@ -301,15 +338,22 @@ def optimize_grasp(
     if coverage not in COVERAGES:
         raise ParameterError(f"coverage must be one of {COVERAGES}; got {coverage!r}")
     run = _optimize_simplex if len(faces) == 7 else _optimize_hull
-    faces, qualities = run(surface, faces, method, rng, max_iterations, coverage, tolerances)
+    faces, qualities = run(surface, faces, method, rng, max_iterations, "centroid", tolerances)
+    face_qualities = []
+    if coverage == "face":
+        floor = FACE_PHASE_FLOOR * qualities[-1]
+        faces, face_qualities = run(
+            surface, faces, method, rng, max_iterations, "face", tolerances, floor=floor
+        )
     final = hull_facets(surface.wrenches[faces], tolerances)
     face_q = face_quality(final, surface.vertex_wrenches[faces]) if coverage == "face" else None
     return OptimizationResult(
         grasp=Grasp(faces=tuple(int(f) for f in faces), quality=final.quality, face_quality=face_q),
-        iterations=len(qualities) - 1,
+        iterations=len(qualities) - 1 + max(len(face_qualities) - 1, 0),
         qualities=tuple(float(q) for q in qualities),
         method=method,
         seconds=time.perf_counter() - t0,
+        face_qualities=tuple(float(q) for q in face_qualities),
     )
 
 

@@ -81,6 +81,7 @@ def run_pipeline(
         history={
             "fc_search_distance": list(search.distances),
             "optimization_quality": list(opt.qualities),
+            **({"face_quality": list(opt.face_qualities)} if coverage == "face" else {}),
         },
         iterations={"fc_search": search.iterations, "optimization": opt.iterations},
         timings_s={

@@ -131,7 +131,19 @@ def is_force_closure(wrenches, tolerances: Tolerances = DEFAULT_TOLERANCES) -> b
     return grasp_quality(w, tolerances) > 0
 
 
-def replacement_scores(inverse, coords, replace, tolerances: Tolerances = DEFAULT_TOLERANCES):
+def _conditioned(new_h, g2, col2, cand2, replace, tolerances):
+    """Whether the new simplices keep a Frobenius condition number below 1 / simplex_rank:
+    ``|B'|_F^2`` is the sum of the new rows' ``|g'_j|^2 + h'_j^2``, and ``|M'|_F^2`` the old
+    one with the replaced column's squared norm swapped for the candidate's."""
+    inv2 = (g2 + new_h**2).sum(axis=-1)  # (c, r) or (c,)
+    cand2 = cand2.reshape((-1,) + (1,) * (inv2.ndim - 1))
+    m2 = col2.sum() - col2[replace] + cand2
+    return inv2 * m2 * tolerances.simplex_rank**2 < 1
+
+
+def replacement_scores(
+    inverse, coords, replace, tolerances: Tolerances = DEFAULT_TOLERANCES, column_norms=None
+):
     """Quality of the simplices obtained by replacing one vertex by each of many candidates.
 
     The new barycentric matrix is the rank-one update (Sherman-Morrison) ``row'_i = row_i / z_i``
@@ -146,6 +158,10 @@ def replacement_scores(inverse, coords, replace, tolerances: Tolerances = DEFAUL
         Barycentric coordinates ``inverse @ [w, 1]`` of the candidate wrenches.
     replace : (r,) int
         Positions (0..6) of the vertices that each candidate may replace.
+    column_norms : ((7,) float, (c,) float), optional
+        Squared norms of ``[w, 1]`` of the current vertices and of the candidates; with them,
+        new simplices whose condition number exceeds ``1 / simplex_rank`` score 0 (otherwise
+        a run of moves can flatten the simplex).
 
     Returns
     -------
@@ -167,6 +183,8 @@ def replacement_scores(inverse, coords, replace, tolerances: Tolerances = DEFAUL
     new_h[:, cols, replace] = h[replace][None, :] / zi
     g2[:, cols, replace] = gram[replace, replace][None, :] / zi**2
     ok &= np.all(new_h > tolerances.barycentric, axis=2)
+    if column_norms is not None:
+        ok &= _conditioned(new_h, g2, column_norms[0], column_norms[1], replace, tolerances)
     with np.errstate(divide="ignore", invalid="ignore"):
         q = np.min(new_h / np.sqrt(np.maximum(g2, 0.0)), axis=2)
     return np.where(ok & np.isfinite(q), q, 0.0)
@@ -221,7 +239,9 @@ def face_quality(facets: HullFacets, vertex_wrenches) -> float:
         Wrenches of each grasp face's three vertices with the face's normal.
     """
     reach = np.asarray(vertex_wrenches) @ facets.normals.T  # (k, 3, f)
-    return float(min(reach[k][:, facets.incident(k)].min() for k in range(len(reach))))
+    # a finger on no facet (interior to a hull of more than seven) constrains nothing
+    terms = (reach[k][:, inc].min() for k in range(len(reach)) if (inc := facets.incident(k)).size)
+    return float(min(terms, default=np.inf))
 
 
 def face_replacement_scores(
@@ -233,6 +253,8 @@ def face_replacement_scores(
     replace,
     threshold=-np.inf,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    column_norms=None,
+    min_quality=0.0,
 ):
     """Face quality of the simplices obtained by replacing one vertex by each of many candidates.
 
@@ -258,6 +280,10 @@ def face_replacement_scores(
     threshold : float
         Moves whose cheap upper bound (the new centroid quality, and the candidate face's own
         terms) does not exceed this are not scored in full and get ``-inf``.
+    column_norms : see :func:`replacement_scores`
+    min_quality : float
+        Moves that leave the centroid quality at or below this get ``-inf``: while the face
+        quality is negative, flattening the simplex would raise it towards zero.
 
     Returns
     -------
@@ -286,7 +312,11 @@ def face_replacement_scores(
         numc = cand_excess - r[:, :, None] * cand_excess[:, i, None, :]  # (c, 7, 3)
         numc[:, i, :] = np.inf  # the new face is finger i: facet i does not contain it
         numc *= inv_norm[:, :, None]
-        bound = np.minimum(numc.reshape(len(numc), -1).min(axis=1), (new_h * inv_norm).min(axis=1))
+        centroid_q = (new_h * inv_norm).min(axis=1)
+        ok &= centroid_q > min_quality
+        if column_norms is not None:
+            ok &= _conditioned(new_h, g2, column_norms[0], column_norms[1], i, tolerances)
+        bound = np.minimum(numc.reshape(len(numc), -1).min(axis=1), centroid_q)
         live = np.flatnonzero(ok & (bound > threshold))
         if live.size == 0:
             continue

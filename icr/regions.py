@@ -148,12 +148,18 @@ def compute_regions(
     if coverage == "centroid":
         q = facets.quality
     else:  # the face quality, from the very numbers the membership test compares
-        q = float(min(reach[f, inc].min() for f, inc in zip(faces, incident, strict=True)))
-        if q <= 0:
+        # a finger on no facet (an interior point of a hull of more than seven) is unconstrained
+        q = float(
+            min(
+                (reach[f, inc].min() for f, inc in zip(faces, incident, strict=True) if inc.size),
+                default=np.inf,
+            )
+        )
+        if q <= tolerances.no_closure_quality:  # no guarantee worth the name
             raise RegionError(
-                f"the grasp's faces are too large for a guarantee at every point (face quality "
-                f"{q:.3g} <= 0); optimise the grasp for it (optimize_grasp(..., "
-                "coverage='face'), as compute_icr and 'icr regions' do) or use coverage='centroid'"
+                f"the grasp's faces are too large for a guarantee at every point of them (face "
+                f"quality {q:.3g}; compute_icr and 'icr regions' optimise for it with "
+                "coverage='face'): use a finer mesh (subdivide it) or coverage='centroid'"
             )
     q_r = float(alpha) * q
     indptr, indices = surface.neighbours.indptr, surface.neighbours.indices

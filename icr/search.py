@@ -66,6 +66,27 @@ def check_admits_force_closure(surface: ContactSurface, tolerances: Tolerances) 
         )
 
 
+_EXHAUSTIVE_FACES = 22  # C(22, 7) = 170,544 grasps: enumerated in well under a second
+
+
+def _check_small_surface(surface, tolerances):
+    """On a surface with few candidates, decide by enumeration whether any seven-face grasp is
+    force closure, rather than searching until the iteration budget runs out."""
+    from itertools import combinations
+
+    from .quality import simplex_qualities
+
+    cand = surface.candidates
+    if len(cand) > _EXHAUSTIVE_FACES:
+        return
+    grasps = np.array(list(combinations(cand.tolist(), 7)))
+    if not np.any(simplex_qualities(surface.wrenches[grasps], tolerances) > 0):
+        raise NoForceClosureError(
+            f"none of the {len(grasps)} seven-face grasps of this {len(cand)}-face mesh is force "
+            "closure (checked exhaustively); give a finer mesh"
+        )
+
+
 def _random_start(rng, candidates, n, wrenches, tolerances):
     for _ in range(_START_ATTEMPTS):
         faces = rng.choice(candidates, size=n, replace=False)
@@ -191,6 +212,7 @@ def find_force_closure_grasp(
     check_range("max_iterations", max_iterations, low=1)
     rng = as_rng(rng)
     check_admits_force_closure(surface, tolerances)
+    _check_small_surface(surface, tolerances)
     faces, q, it, distances, restarts = _search_simplex(surface, rng, max_iterations, tolerances)
     if n_fingers > 7:
         others = np.setdiff1d(surface.candidates, faces)

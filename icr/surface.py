@@ -200,6 +200,41 @@ def _checked_mesh(raw: trimesh.Trimesh, where: str) -> trimesh.Trimesh:
     return mesh
 
 
+def _consistent_winding(mesh: trimesh.Trimesh) -> tuple[np.ndarray, int]:
+    """Faces re-wound so that every shared edge runs opposite ways in its two faces (face order
+    kept; the global orientation is settled later by the sign of the volume)."""
+    faces = np.array(mesh.faces)
+    adj = mesh.face_adjacency
+    edges = mesh.face_adjacency_edges
+
+    def forward(f, a, b):  # does face f run a -> b?
+        v = faces[f]
+        return any(v[k] == a and v[(k + 1) % 3] == b for k in range(3))
+
+    nbrs = [[] for _ in range(len(faces))]
+    for (f, g), (a, b) in zip(adj.tolist(), edges.tolist(), strict=True):
+        nbrs[f].append((g, a, b))
+        nbrs[g].append((f, a, b))
+    seen = np.zeros(len(faces), dtype=bool)
+    flipped = 0
+    for start in range(len(faces)):
+        if seen[start]:
+            continue
+        seen[start] = True
+        stack = [start]
+        while stack:
+            f = stack.pop()
+            for g, a, b in nbrs[f]:
+                if seen[g]:
+                    continue
+                if forward(f, a, b) == forward(g, a, b):
+                    faces[g] = faces[g][::-1]
+                    flipped += 1
+                seen[g] = True
+                stack.append(g)
+    return faces, flipped
+
+
 def load_surface(
     mesh_or_path,
     *,
@@ -259,6 +294,13 @@ def load_surface(
     scale = float(np.linalg.norm(mesh.extents))
     normals = -np.asarray(mesh.face_normals, dtype=float)
     watertight = bool(mesh.is_watertight)
+    if watertight and not mesh.is_winding_consistent:
+        faces, flipped = _consistent_winding(mesh)
+        mesh = trimesh.Trimesh(mesh.vertices, faces, process=False)
+        if not mesh.is_winding_consistent:
+            raise MeshError(f"{where} has inconsistent winding that cannot be repaired")
+        notes.append(f"inconsistent winding repaired ({flipped} faces re-wound)")
+        normals = -np.asarray(mesh.face_normals, dtype=float)
     if watertight:
         with np.errstate(divide="ignore", invalid="ignore"):  # trimesh divides by the volume
             volume = float(mesh.volume)
@@ -276,12 +318,12 @@ def load_surface(
         )
     normals[~valid] = 0.0
 
+    reach = float(np.linalg.norm(mesh.vertices - reference, axis=1).max())
     if torque_length is None:
-        torque_length = float(np.linalg.norm(mesh.vertices - reference, axis=1).max())
+        torque_length = reach
     else:
-        check_range(
-            "torque_length", torque_length, low=0, low_open=True, high=np.inf, high_open=True
-        )
+        # far from the object's size, torques vanish or swamp the forces: no useful quality
+        check_range("torque_length", torque_length, low=1e-3 * reach, high=1e3 * reach)
         torque_length = float(torque_length)
 
     points = np.asarray(mesh.triangles_center, dtype=float)

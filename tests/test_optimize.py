@@ -76,7 +76,9 @@ def test_face_optimum_is_local_by_brute_force(box_surface):
     s = box_surface
     start = icr.find_force_closure_grasp(s, rng=8).grasp
     r = icr.optimize_grasp(s, start, coverage="face", rng=8)
-    assert np.all(np.diff(r.qualities) > 0)
+    assert np.all(np.diff(r.qualities) > 0) and np.all(np.diff(r.face_qualities) > 0)
+    floor = icr.optimize.FACE_PHASE_FLOOR * r.qualities[-1]
+    assert r.grasp.quality > floor
     faces = np.array(r.grasp.faces)
     qf = face_quality_qhull(s.vertex_wrenches[faces], s.wrenches[faces])
     np.testing.assert_allclose(r.grasp.face_quality, qf, atol=1e-12)
@@ -93,5 +95,7 @@ def test_face_optimum_is_local_by_brute_force(box_surface):
         for i in facets.vertices[j]:
             trial = faces.copy()
             trial[i] = c
+            if quality_qhull(s.wrenches[trial]) <= floor:  # moves the second phase excludes
+                continue
             best = max(best, face_quality_qhull(s.vertex_wrenches[trial], s.wrenches[trial]))
     assert best <= qf + 1e-9 * abs(qf) + 1e-12

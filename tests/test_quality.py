@@ -9,7 +9,12 @@ import pytest
 from reference import quality_bruteforce, quality_exact, quality_qhull
 
 import icr
-from icr.quality import replacement_scores, simplex_inverse, simplex_qualities
+from icr.quality import (
+    face_replacement_scores,
+    replacement_scores,
+    simplex_inverse,
+    simplex_qualities,
+)
 
 # A hand-built seven-contact form closure of the cube [-1, 1]^3 with torque length 1: one contact
 # on each side, a second one on the bottom, all half-way off the side centres so that every
@@ -108,6 +113,35 @@ def test_rank_one_replacement_scores_match_recomputation(seed):
             trial[i] = cands[c]
             # rank-one update and a fresh inverse differ by rounding only (order-one data)
             np.testing.assert_allclose(scores[c, i], icr.grasp_quality(trial), atol=1e-10)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_rank_one_face_scores_match_recomputation(seed):
+    rng = np.random.default_rng(seed)
+    w = _random_force_closure(rng)
+    verts = w[:, None, :] + rng.normal(scale=0.05, size=(7, 3, 6))  # small "faces"
+    inv = simplex_inverse(w)
+    cands = rng.normal(size=(100, 6)) * 1.5
+    cand_verts = cands[:, None, :] + rng.normal(scale=0.05, size=(100, 3, 6))
+
+    def excess(points):  # E_j = h_j - lambda_j(x)
+        return inv[:, 6][:, None] - inv @ np.vstack([points.T, np.ones(len(points))])
+
+    owner = np.repeat(np.arange(7), 3)
+    cexcess = excess(cand_verts.reshape(-1, 6)).reshape(7, 100, 3).transpose(1, 0, 2)
+    coords = (inv @ np.vstack([cands.T, np.ones(100)])).T
+    scores = face_replacement_scores(
+        inv, coords, excess(verts.reshape(-1, 6)), owner, cexcess, np.arange(7)
+    )
+    for c in range(100):
+        for i in range(7):
+            tw, tv = w.copy(), verts.copy()
+            tw[i], tv[i] = cands[c], cand_verts[c]
+            facets = icr.hull_facets(tw)
+            if facets is None or facets.quality <= 0:
+                assert scores[c, i] == -np.inf
+            else:
+                np.testing.assert_allclose(scores[c, i], icr.face_quality(facets, tv), atol=1e-9)
 
 
 def test_batched_qualities_match_single():

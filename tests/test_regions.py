@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import trimesh
+from conftest import shared_mesh
 from reference import quality_qhull
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -56,6 +58,24 @@ def test_every_region_grasp_keeps_min_quality(model_surface, coverage, seed):
         )
     worst = min(quality_qhull(w) for w in wrenches)
     assert worst >= reg.min_quality - QHULL_SLACK, (worst, reg.min_quality)
+    assert max(reg.sizes) > 1, "regions of one face each would test only the optimum"
+
+
+def test_face_coverage_with_more_fingers():
+    # a subdivided box: qhull leaves some of the fingers off every facet (coplanar wrenches)
+    mesh = trimesh.creation.box((1, 1.5, 2)).subdivide().subdivide()
+    surface = icr.load_surface(mesh)
+    for seed in (0, 2):
+        grasp = _optimum(surface, seed, n_fingers=8, coverage="face")
+        reg = icr.compute_regions(surface, grasp, alpha=0.5, coverage="face")
+        w = _sample_points_on_regions(surface, reg.faces, np.random.default_rng(seed), 1000)
+        assert min(quality_qhull(x) for x in w) >= reg.min_quality - QHULL_SLACK
+
+
+def test_coarse_mesh_refuses_face_coverage_clearly():
+    can = icr.load_surface(shared_mesh("robosuite/can.obj"))  # 956 large faces
+    with pytest.raises(icr.RegionError, match="too large for a guarantee at every point"):
+        icr.run_pipeline(can, alpha=0.5, coverage="face", seed=0)
 
 
 def test_guarantee_holds_with_more_fingers(box_surface):

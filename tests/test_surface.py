@@ -62,6 +62,20 @@ def test_inverted_winding_is_reoriented_with_a_warning():
     np.testing.assert_allclose(s.normals, -box.face_normals)
 
 
+def test_inconsistent_winding_is_repaired_with_a_warning():
+    mesh = trimesh.creation.icosphere(3).apply_scale([1, 2, 3])
+    faces = mesh.faces.copy()
+    faces[::3] = faces[::3, ::-1]  # a third of the faces wound the wrong way
+    bad = trimesh.Trimesh(mesh.vertices, faces, process=False)
+    assert bad.is_watertight and not bad.is_winding_consistent
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = icr.load_surface(bad)
+    assert any("inconsistent winding repaired" in str(w.message) for w in caught)
+    np.testing.assert_allclose(s.normals, -mesh.face_normals, atol=1e-12)
+    np.testing.assert_allclose(s.reference_point, 0.0, atol=1e-12)
+
+
 def test_not_watertight_mesh_works_with_a_warning():
     path = shared_mesh("robosuite/bottle.obj")
     with pytest.warns(icr.MeshWarning, match="not watertight"):
