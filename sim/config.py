@@ -40,8 +40,11 @@ class SimConfig:
         Whether gravity acts (off by default: the grasp alone is tested).
     timestep : float, s
         Simulation step.
-    hold_time : float, s
-        Duration of each perturbation trial.
+    hold_time : float or None, s
+        Duration of each perturbation trial; ``None``: the longer of 0.2 s and three times the
+        time an unresisted perturbation force takes to carry the object past the translation
+        threshold (a heavy object drifts slowly: on the 4.5 kg box, a grasp that is not force
+        closure stayed under the threshold for 0.2 s)
     beta : float
         Perturbation magnitude as a fraction of ``Q_r * grip_force`` in the scaled wrench norm.
     n_directions : int
@@ -53,6 +56,9 @@ class SimConfig:
     contact_timeconst : float, s
         MuJoCo contact ``solref`` time constant: 4 steps. At 2 steps (MuJoCo's stiffest) the
         contacts of light objects chattered and some held grasps slipped.
+    contact_dampratio : float
+        MuJoCo contact ``solref`` damping ratio. At 1 (critical) the fingers bounced on the mug
+        (7 of 11 held grasps lost contact at some step); at 2 none did.
     """
 
     finger_radius: float | None = None
@@ -63,12 +69,13 @@ class SimConfig:
     density: float = 1000.0
     gravity: bool = False
     timestep: float = 0.001
-    hold_time: float = 0.2
+    hold_time: float | None = None
     beta: float = 0.5
     n_directions: int = 32
     max_translation: float = 0.02
     max_rotation_deg: float = 2.0
     contact_timeconst: float = 0.004
+    contact_dampratio: float = 2.0
 
     def __post_init__(self):
         if self.finger_radius is not None:
@@ -80,7 +87,6 @@ class SimConfig:
             "grip_force",
             "density",
             "timestep",
-            "hold_time",
             "contact_timeconst",
             "max_translation",
             "max_rotation_deg",
@@ -88,6 +94,9 @@ class SimConfig:
             check_range(
                 name, getattr(self, name), low=0, low_open=True, high=float("inf"), high_open=True
             )
+        if self.hold_time is not None:
+            check_range("hold_time", self.hold_time, low=0, low_open=True, high=3600)
+        check_range("contact_dampratio", self.contact_dampratio, low=0.1, high=100)
         check_range("beta", self.beta, low=0, high=float("inf"), high_open=True)
         check_range("finger_damping_ratio", self.finger_damping_ratio, low=0, high=10)
         if not isinstance(self.n_directions, int) or self.n_directions < 12:
@@ -101,15 +110,27 @@ class SimConfig:
                 f"got {self.contact_timeconst}"
             )
 
-    def resolved(self, torque_length: float, object_mass: float) -> SimConfig:
-        """The config with the defaults that depend on the object filled in."""
+    def resolved(
+        self, torque_length: float, object_mass: float, min_quality: float | None = None
+    ) -> SimConfig:
+        """The config with the defaults that depend on the object filled in (``min_quality``,
+        the result's ``Q_r``, sets the default hold time)."""
         radius = self.finger_radius
         if radius is None:
             radius = 0.02 * float(torque_length)
         mass = self.finger_mass
         if mass is None:
             mass = max(self.finger_kp * self.timestep**2, 0.5 * float(object_mass))
-        return replace(self, finger_radius=float(radius), finger_mass=float(mass))
+        hold = self.hold_time
+        if hold is None:
+            hold = 0.2
+            force = self.beta * (min_quality or 0.0) * self.grip_force  # N, if along a force axis
+            if force > 0:
+                drift = np.sqrt(2 * self.max_translation * torque_length * object_mass / force)
+                hold = max(hold, 3 * float(drift))
+        return replace(
+            self, finger_radius=float(radius), finger_mass=float(mass), hold_time=float(hold)
+        )
 
     def patch_radius(self, torque_length: float) -> float:
         """Radius (m) around each contact within which the collision geometry is exact: the

@@ -86,9 +86,12 @@ def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
     return f, float(np.linalg.norm(w.T @ f) / grip_force)
 
 
-def resolve_config(config: SimConfig, surface) -> SimConfig:
-    """``config`` with the finger radius and mass that depend on the object filled in."""
-    return config.resolved(surface.torque_length, object_mass(surface.mesh, config.density))
+def resolve_config(config: SimConfig, surface, min_quality: float | None = None) -> SimConfig:
+    """``config`` with the finger radius, finger mass and hold time that depend on the object
+    (and on the result's ``Q_r``) filled in."""
+    return config.resolved(
+        surface.torque_length, object_mass(surface.mesh, config.density), min_quality
+    )
 
 
 def object_mass(mesh: trimesh.Trimesh, density: float) -> float:
@@ -194,7 +197,7 @@ def build_scene(
         mass=0,
     )
 
-    solref = [config.contact_timeconst, 1.0]
+    solref = [config.contact_timeconst, config.contact_dampratio]
     solimp = [_SOLIMP[0], _SOLIMP[1], _SOLIMP[2] * r, 0.5, 2]
     thickness = r
     patch_radius = config.patch_radius(surface.torque_length)

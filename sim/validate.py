@@ -195,7 +195,7 @@ def validate(
     icr.errors.check_range("n_threads", n_threads, low=1, high=64)
     if surface is None:
         surface = surface_for_result(result)
-    config = resolve_config(config, surface)
+    config = resolve_config(config, surface, result.min_quality)
     rng = as_rng(seed)
     directions = direction_set(config.n_directions, rng)
     magnitude = config.beta * result.min_quality * config.grip_force
@@ -203,7 +203,7 @@ def validate(
 
     grasps = sample_region_grasps(surface, result, n_samples, rng)
     if n_controls:
-        reach = reachable_faces(proximity, surface, config.finger_radius)
+        reach = reachable_faces(proximity, surface, config.finger_radius, coverage="face")
         grasps += sample_controls(
             surface.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
         )
