@@ -131,3 +131,102 @@ def test_console_script_has_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith("icr: error: mesh file not found")
+
+
+def test_validate_writes_report_pictures_and_mjcf(tmp_path, capsys):
+    result = tmp_path / "box.json"
+    code, _, err = _run(
+        ["regions", MODELS / "box.obj", "--coverage", "face", "--alpha", "0.5", "--out", result],
+        capsys,
+    )
+    assert code == 0, err
+    report, plot, xml = tmp_path / "v.json", tmp_path / "v.png", tmp_path / "scene.xml"
+    code, stdout, err = _run(
+        [
+            "validate",
+            result,
+            "--samples",
+            "2",
+            "--controls",
+            "2",
+            "--directions",
+            "12",
+            "--threads",
+            "1",
+            "--out",
+            report,
+            "--plot",
+            plot,
+            "--export-xml",
+            xml,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    assert "held all" in stdout and "largest contact dim 1" in stdout
+    d = json.loads(report.read_text())
+    assert d["schema"] == "icr-validation/1"
+    assert d["summary"]["icr"]["sampled"] == 2 and d["summary"]["control"]["sampled"] == 2
+    assert len(d["directions"]) == 12 and d["config"]["n_directions"] == 12
+    for g in d["grasps"]:
+        assert g["placement"] == "ok" or g["held"] is None
+    assert plot.read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "v_grasp.png").read_bytes()[:4] == b"\x89PNG"
+    import mujoco
+
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    assert model.nu == 7 and model.npair > 0
+
+
+def test_run_writes_the_report_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    code, stdout, err = _run(
+        [
+            "run",
+            MODELS / "box.obj",
+            "--samples",
+            "1",
+            "--controls",
+            "1",
+            "--directions",
+            "12",
+            "--out-dir",
+            out,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    assert "reachable" in stdout
+    for name in (
+        "result.json",
+        "validation.json",
+        "regions.png",
+        "convergence.png",
+        "quality.png",
+        "displacements.png",
+        "displacements_grasp.png",
+    ):
+        assert (out / name).is_file(), name
+    r = json.loads((out / "result.json").read_text())
+    assert r["coverage"] == "face" and r["contact_filter"]["allowed_faces"] == 3422
+
+
+def test_validate_bad_inputs(tmp_path, capsys):
+    code, _, err = _run(["validate", tmp_path / "none.json"], capsys)
+    assert code == 2 and "result file not found" in err
+    bad = tmp_path / "bad.json"
+    bad.write_text("[]")
+    code, _, err = _run(["validate", bad], capsys)
+    assert code == 2 and "icr-result/1" in err
+    result = tmp_path / "r.json"
+    _run(["regions", MODELS / "box.obj", "--out", result], capsys)
+    code, _, err = _run(["validate", result, "--grip-force", "-1"], capsys)
+    assert code == 2 and "grip_force" in err and len(err.strip().splitlines()) == 1
+
+
+def test_icr_core_does_not_import_mujoco():
+    code = (
+        "import sys, icr, icr.cli, icr.plots, icr.sampling; "
+        "assert 'mujoco' not in sys.modules and 'coal' not in sys.modules"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
