@@ -51,8 +51,12 @@ class SimConfig:
         Perturbation directions: +/- the six wrench axes, the rest seeded random unit vectors.
     max_translation : float
         Held if the object's centre of mass moves less than this fraction of the torque length.
+        Measured (200 ICR grasps x 32 directions each, alpha 0.5): held grasps moved at most
+        4.8e-4 (box), 2.1e-3 (knight) and 8.7e-4 (mug); escaping controls typically moved more
+        than 0.2 in their worst direction. 0.01 sits five times above the largest held motion.
     max_rotation_deg : float, degrees
-        Held if the object rotates less than this.
+        Held if the object rotates less than this. Held grasps turned at most 0.15 (box), 0.26
+        (knight) and 0.09 (mug) degrees; 1 degree is four times the largest.
     contact_timeconst : float, s
         MuJoCo contact ``solref`` time constant: 4 steps. At 2 steps (MuJoCo's stiffest) the
         contacts of light objects chattered and some held grasps slipped.
@@ -72,8 +76,8 @@ class SimConfig:
     hold_time: float | None = None
     beta: float = 0.5
     n_directions: int = 32
-    max_translation: float = 0.02
-    max_rotation_deg: float = 2.0
+    max_translation: float = 0.01
+    max_rotation_deg: float = 1.0
     contact_timeconst: float = 0.004
     contact_dampratio: float = 2.0
 
