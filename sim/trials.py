@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+import icr
 from icr.errors import IcrError
 
 from .config import SimConfig
@@ -61,6 +62,28 @@ def direction_set(n: int, rng) -> np.ndarray:
     extra = rng.normal(size=(max(n - 12, 0), 6))
     extra /= np.linalg.norm(extra, axis=1, keepdims=True)
     return np.vstack([axes, extra])[:n]
+
+
+def weakest_direction(wrenches, preload) -> np.ndarray:
+    """The perturbation direction (unit, scaled wrench space) the grasp resists least.
+
+    For a force-closure grasp, minus the outward normal of the hull facet nearest the origin:
+    the contact forces can oppose only ``Q`` along it. For any other grasp, the direction from
+    the origin to the nearest point of the hull (``W^T f`` for the best-balancing preloads
+    ``f``): no combination of pushes opposes it at all. Every grasp gets this trial besides
+    the common direction set, so that a control that is not force closure by a hair cannot
+    pass by missing its thin cone of escape directions.
+    """
+    w = np.asarray(wrenches, dtype=float)
+    facets = icr.hull_facets(w)
+    if facets is not None and facets.quality > 0:
+        return -facets.normals[int(np.argmin(facets.distances))]
+    gap = w.T @ np.asarray(preload, dtype=float)
+    norm = np.linalg.norm(gap)
+    if norm == 0:  # balanced but not force closure: the origin is on the hull's boundary
+        u, s, vt = np.linalg.svd(w.T)
+        return u[:, -1]
+    return gap / norm
 
 
 def _quat_angle_deg(q, q0):

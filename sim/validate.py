@@ -1,7 +1,8 @@
 """Validation of an ICR result in physics: sample, place, simulate, judge, report.
 
 The report (``"schema": "icr-validation/1"``) holds the result it used, the full config, the
-direction set and, per grasp, its kind, faces, points, normals, analytic quality, placement,
+direction set (each grasp is also tried along its own weakest direction, the trial whose index
+is the length of the set) and, per grasp, its kind, faces, points, normals, analytic quality, placement,
 verdict and every trial, with a summary of the counts.
 """
 
@@ -23,7 +24,7 @@ from .config import DEFAULT_CONFIG, SimConfig
 from .placement import ObjectProximity, reachable_faces
 from .sampling import SampledGrasp, sample_controls, sample_region_grasps
 from .scene import build_scene, resolve_config
-from .trials import TrialResult, direction_set, run_trials
+from .trials import TrialResult, direction_set, run_trials, weakest_direction
 
 SCHEMA = "icr-validation/1"
 
@@ -37,6 +38,7 @@ class GraspOutcome:
     preload: tuple[float, ...] = ()
     balance_residual: float | None = None
     trials: tuple[TrialResult, ...] = ()
+    weakest_direction: tuple[float, ...] = ()
 
     @property
     def placed(self) -> bool:
@@ -58,6 +60,7 @@ class GraspOutcome:
             "placement": self.placement,
             "preload_N": list(self.preload),
             "balance_residual": self.balance_residual,
+            "weakest_direction": list(self.weakest_direction),
             "held": self.held if self.placed else None,
             "trials": [asdict(t) for t in self.trials],
         }
@@ -215,9 +218,10 @@ def validate(
         else:
             scene = build_scene(surface, g.points, g.normals, placement.centres, g.faces, config)
             datas = [mujoco.MjData(scene.model) for _ in range(n_threads)]
-            trials, dim = run_trials(
-                scene, directions, magnitude, surface.torque_length, config, datas
-            )
+            wrenches = surface.wrenches_at(g.points, g.faces)
+            weakest = weakest_direction(wrenches, scene.preload)
+            own = np.vstack([directions, weakest])
+            trials, dim = run_trials(scene, own, magnitude, surface.torque_length, config, datas)
             max_dim = max(max_dim, dim)
             outcomes.append(
                 GraspOutcome(
@@ -226,6 +230,7 @@ def validate(
                     tuple(float(f) for f in scene.preload),
                     scene.balance_residual,
                     tuple(trials),
+                    tuple(float(x) for x in weakest),
                 )
             )
         if progress:
