@@ -64,26 +64,22 @@ def direction_set(n: int, rng) -> np.ndarray:
     return np.vstack([axes, extra])[:n]
 
 
-def weakest_direction(wrenches, preload) -> np.ndarray:
+def weakest_direction(wrenches) -> np.ndarray:
     """The perturbation direction (unit, scaled wrench space) the grasp resists least.
 
-    For a force-closure grasp, minus the outward normal of the hull facet nearest the origin:
-    the contact forces can oppose only ``Q`` along it. For any other grasp, the direction from
-    the origin to the nearest point of the hull (``W^T f`` for the best-balancing preloads
-    ``f``): no combination of pushes opposes it at all. Every grasp gets this trial besides
-    the common direction set, so that a control that is not force closure by a hair cannot
-    pass by missing its thin cone of escape directions.
+    Minus the outward normal of the hull facet nearest to (or, for a grasp that is not force
+    closure, furthest behind) the origin: the pushes of the fingers can oppose at most ``Q``
+    along it, and nothing at all when the origin lies beyond that facet. Wrenches spanning
+    less than R^6 cannot oppose anything along their null direction. Every grasp gets this
+    trial besides the common direction set, so that a control that is not force closure by a
+    hair cannot pass by missing its thin cone of escape directions.
     """
     w = np.asarray(wrenches, dtype=float)
     facets = icr.hull_facets(w)
-    if facets is not None and facets.quality > 0:
+    if facets is not None:
         return -facets.normals[int(np.argmin(facets.distances))]
-    gap = w.T @ np.asarray(preload, dtype=float)
-    norm = np.linalg.norm(gap)
-    if norm == 0:  # balanced but not force closure: the origin is on the hull's boundary
-        u, s, vt = np.linalg.svd(w.T)
-        return u[:, -1]
-    return gap / norm
+    u = np.linalg.svd(w.T)[0]
+    return u[:, -1]
 
 
 def _quat_angle_deg(q, q0):

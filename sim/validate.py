@@ -219,7 +219,7 @@ def validate(
             scene = build_scene(surface, g.points, g.normals, placement.centres, g.faces, config)
             datas = [mujoco.MjData(scene.model) for _ in range(n_threads)]
             wrenches = surface.wrenches_at(g.points, g.faces)
-            weakest = weakest_direction(wrenches, scene.preload)
+            weakest = weakest_direction(wrenches)
             own = np.vstack([directions, weakest])
             trials, dim = run_trials(scene, own, magnitude, surface.torque_length, config, datas)
             max_dim = max(max_dim, dim)

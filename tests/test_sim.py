@@ -215,3 +215,27 @@ def test_config_rejects_bad_values():
     resolved = dataclasses.replace(FAST, finger_radius=None).resolved(0.5, 4.0)
     assert resolved.finger_radius == 0.01 and resolved.finger_mass == 2.0
     assert FAST.resolved(0.5, 1e-3).finger_mass == FAST.finger_kp * FAST.timestep**2
+
+
+def test_weakest_direction_is_unresisted_for_a_grasp_without_force_closure():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        w = rng.normal(size=(7, 6)) + 1.5  # shifted: the origin is outside the hull
+        assert icr.grasp_quality(w) == 0
+        u = sim.trials.weakest_direction(w)
+        # balancing a perturbation along u needs contact wrenches summing to -u; but every
+        # contact wrench points away from -u, so no non-negative forces can do it
+        assert np.all(w @ -u < 0), w @ -u
+
+
+def test_weakest_direction_of_force_closure_meets_the_nearest_facet():
+    w = np.array(
+        [
+            icr.contact_wrenches(np.array(p, float), np.array(n, float), np.zeros(3), 1.0)
+            for p, n in CUBE_CONTACTS
+        ]
+    )
+    u = sim.trials.weakest_direction(w)
+    facets = icr.hull_facets(w)
+    # along -u the hull extends exactly Q from the origin
+    np.testing.assert_allclose((w @ -u).max(), facets.quality, rtol=1e-9)
