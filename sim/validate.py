@@ -1,9 +1,9 @@
 """Validation of an ICR result in physics: sample, place, simulate, judge, report.
 
 The report (``"schema": "icr-validation/1"``) holds the result it used, the full config, the
-direction set (each grasp is also tried along its own weakest direction, the trial whose index
-is the length of the set) and, per grasp, its kind, faces, points, normals, analytic quality, placement,
-verdict and every trial, with a summary of the counts.
+direction set (each grasp is also tried along its own weakest direction: the trial whose index
+is the length of the set) and, per grasp, its kind, faces, points, normals, analytic quality,
+placement, verdict and every trial, with a summary of the counts.
 """
 
 from __future__ import annotations
