@@ -30,6 +30,9 @@ from .config import SimConfig
 _MARGIN = 0.05
 # solimp: stiff, nearly constant impedance (d0, dwidth, width as a fraction of the radius)
 _SOLIMP = (0.99, 0.99, 0.01)
+# faces count as one convex piece when no vertex lies more than this fraction of the finger
+# radius outside a face's plane: the piece then misplaces the surface by at most that much
+_CONVEX_TOL = 1e-4
 
 
 @dataclass(frozen=True)
@@ -121,13 +124,51 @@ def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
     return np.flatnonzero(near)
 
 
-def _collision_pieces(surface, patch, finger, thickness):
-    """A thin convex prism per patch triangle: the triangle and its copy moved inward. Exact
-    wherever the finger touches, concave creases included."""
+def _convex_clusters(surface, patch, tol):
+    """Split the patch into groups of edge-connected faces whose surface is convex: every
+    vertex of a group lies on the inner side (within ``tol``) of every face of the group, and
+    the normals stay within 60 degrees of their mean."""
     mesh = surface.mesh
-    for f in patch:
-        tri = mesh.vertices[mesh.faces[f]]
-        yield f"patch{finger}_{f}", np.vstack([tri, tri + thickness * surface.normals[f]])
+    nb = surface.neighbours
+    left = set(int(f) for f in patch)
+    clusters = []
+    for seed in (int(f) for f in patch):
+        if seed not in left:
+            continue
+        left.discard(seed)
+        group, queue = [seed], [seed]
+        while queue:
+            f = queue.pop()
+            for g in nb.indices[nb.indptr[f] : nb.indptr[f + 1]].tolist():
+                if g not in left:
+                    continue
+                trial = [*group, g]
+                verts = mesh.vertices[np.unique(mesh.faces[trial])]
+                n = surface.normals[trial]
+                a = mesh.vertices[mesh.faces[trial, 0]]
+                depth = np.einsum("fd,vfd->vf", n, verts[:, None, :] - a[None])
+                mean = n.sum(axis=0)
+                mean /= np.linalg.norm(mean)
+                if depth.min() >= -tol and np.all(n @ mean > 0.5):
+                    group.append(g)
+                    left.discard(g)
+                    queue.append(g)
+        clusters.append(group)
+    return clusters
+
+
+def _collision_pieces(surface, patch, finger, thickness, tol):
+    """Convex pieces whose outer surface is the patch: each convex group of faces
+    (:func:`_convex_clusters`) with its vertices copied inward along the group's mean normal,
+    whose hull has exactly the group's faces on top (every vertex, moved or not, lies on the
+    inner side of every face); side and bottom walls stay inside the object. Concave creases
+    split groups, so they are reproduced exactly."""
+    mesh = surface.mesh
+    for k, group in enumerate(_convex_clusters(surface, patch, tol)):
+        verts = mesh.vertices[np.unique(mesh.faces[group])]
+        mean = surface.normals[group].sum(axis=0)
+        mean /= np.linalg.norm(mean)
+        yield f"patch{finger}_{k}", np.vstack([verts, verts + thickness * mean])
 
 
 def build_scene(
@@ -234,7 +275,7 @@ def build_scene(
             objname=f"touch{i}",
         )
         patch = _patch_faces(surface, tree, int(faces[i]), points[i], patch_radius)
-        for name, verts in _collision_pieces(surface, patch, i, thickness):
+        for name, verts in _collision_pieces(surface, patch, i, thickness, _CONVEX_TOL * r):
             spec.add_mesh(name=name, uservert=verts.ravel().tolist())
             obj.add_geom(
                 name=name,
