@@ -33,7 +33,8 @@ def main() -> None:
     steps = round((0.05 + config.hold_time) / config.timestep)
     print(
         f"cores {os.cpu_count()}  mujoco {mujoco.__version__}  mesh {args.mesh.name}  "
-        f"{args.grasps} grasps x {config.n_directions} directions, {steps} steps per trial "
+        f"{args.grasps} grasps x {config.n_directions + 1} directions (the set and the weakest), "
+        f"{steps} steps per trial "
         f"(timestep {config.timestep} s)"
     )
     print(f"{'threads':>7s} {'wall s':>7s} {'trials/s':>9s}")
