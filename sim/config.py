@@ -41,10 +41,11 @@ class SimConfig:
     timestep : float, s
         Simulation step.
     hold_time : float or None, s
-        Duration of each perturbation trial; ``None``: the longer of 0.2 s and three times the
-        time an unresisted perturbation force takes to carry the object past the translation
-        threshold (a heavy object drifts slowly: on the 4.5 kg box, a grasp that is not force
-        closure stayed under the threshold for 0.2 s)
+        Duration of each perturbation trial; ``None``: the longer of 0.1 s and three times the
+        time an unresisted perturbation takes to carry the object past the translation or the
+        rotation threshold (a heavy object drifts slowly: on the 4.5 kg box, a grasp that is not
+        force closure stayed under the threshold for 0.2 s). Held grasps settle within a few
+        milliseconds (actuator and contact frequencies of hundreds of rad/s).
     beta : float
         Perturbation magnitude as a fraction of ``Q_r * grip_force`` in the scaled wrench norm.
     n_directions : int
@@ -115,10 +116,15 @@ class SimConfig:
             )
 
     def resolved(
-        self, torque_length: float, object_mass: float, min_quality: float | None = None
+        self,
+        torque_length: float,
+        object_mass: float,
+        min_quality: float | None = None,
+        object_inertia: float | None = None,
     ) -> SimConfig:
         """The config with the defaults that depend on the object filled in (``min_quality``,
-        the result's ``Q_r``, sets the default hold time)."""
+        the result's ``Q_r``, and ``object_inertia``, the largest principal moment in kg m^2,
+        set the default hold time)."""
         radius = self.finger_radius
         if radius is None:
             radius = 0.02 * float(torque_length)
@@ -127,10 +133,14 @@ class SimConfig:
             mass = max(self.finger_kp * self.timestep**2, 0.5 * float(object_mass))
         hold = self.hold_time
         if hold is None:
-            hold = 0.2
-            force = self.beta * (min_quality or 0.0) * self.grip_force  # N, if along a force axis
-            if force > 0:
+            hold = HOLD_FLOOR
+            force = self.beta * (min_quality or 0.0) * self.grip_force  # N, along a force axis
+            if force > 0:  # time for an unresisted perturbation to pass a threshold
                 drift = np.sqrt(2 * self.max_translation * torque_length * object_mass / force)
+                if object_inertia:
+                    torque = force * torque_length  # N m, along a torque axis
+                    turn = np.sqrt(2 * np.radians(self.max_rotation_deg) * object_inertia / torque)
+                    drift = max(drift, turn)
                 hold = max(hold, 3 * float(drift))
         return replace(
             self, finger_radius=float(radius), finger_mass=float(mass), hold_time=float(hold)
@@ -148,4 +158,5 @@ class SimConfig:
         return asdict(self)
 
 
+HOLD_FLOOR = 0.1  # s, shortest default hold
 DEFAULT_CONFIG = SimConfig()

@@ -92,8 +92,9 @@ def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
 def resolve_config(config: SimConfig, surface, min_quality: float | None = None) -> SimConfig:
     """``config`` with the finger radius, finger mass and hold time that depend on the object
     (and on the result's ``Q_r``) filled in."""
+    mass, _, inertia = _mass_properties(surface.mesh, config.density)
     return config.resolved(
-        surface.torque_length, object_mass(surface.mesh, config.density), min_quality
+        surface.torque_length, mass, min_quality, float(np.linalg.eigvalsh(inertia).max())
     )
 
 

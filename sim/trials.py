@@ -23,8 +23,8 @@ from .scene import Scene
 
 # The grip ramps up over RAMP_TIME (a step load makes the fingers bounce on heavy objects),
 # then settles until SETTLE_TIME, when the perturbation starts.
-RAMP_TIME = 0.03  # s
-SETTLE_TIME = 0.05  # s
+RAMP_TIME = 0.02  # s
+SETTLE_TIME = 0.03  # s
 
 
 class FrictionalContactError(IcrError):
