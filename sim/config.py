@@ -28,8 +28,8 @@ class SimConfig:
         Stiffness of each finger's position actuator. It must dominate the destabilising
         stiffness of the preload on curved contacts (about preload / finger radius): at
         2000 N/m four of six force-closure grasps of the knight fell out without any
-        perturbation; at 5e4 N/m all held (with ``finger_mass`` 0.05 kg the actuator's natural
-        frequency, 1000 rad/s, stays well inside what a 1 ms step integrates).
+        perturbation; at 5e4 N/m all held. A 2 ms step with it let 3 of 12 held knight grasps
+        escape, so the step stays at 1 ms.
     finger_damping_ratio : float
         Damping of the actuator relative to critical for the finger mass.
     grip_force : float, N
@@ -52,12 +52,14 @@ class SimConfig:
         Perturbation directions: +/- the six wrench axes, the rest seeded random unit vectors.
     max_translation : float
         Held if the object's centre of mass moves less than this fraction of the torque length.
-        Measured (200 ICR grasps x 32 directions each, alpha 0.5): held grasps moved at most
-        4.8e-4 (box), 2.1e-3 (knight) and 8.7e-4 (mug); escaping controls typically moved more
-        than 0.2 in their worst direction. 0.01 sits five times above the largest held motion.
+        Measured (200 ICR grasps x 32 directions each on five objects, alpha 0.5): held grasps
+        moved at most 4.8e-4 (box), 2.1e-3 (knight), 8.7e-4 (mug), 4.5e-4 (drill) and 7.2e-4
+        (banana); escaping controls typically moved more than 0.1 in their worst direction.
+        0.01 sits five times above the largest held motion.
     max_rotation_deg : float, degrees
-        Held if the object rotates less than this. Held grasps turned at most 0.15 (box), 0.26
-        (knight) and 0.09 (mug) degrees; 1 degree is four times the largest.
+        Held if the object rotates less than this. Held grasps turned at most 0.15 (box), 0.30
+        (knight), 0.09 (mug), 0.07 (drill) and 0.21 (banana) degrees; 1 degree is three times
+        the largest.
     contact_timeconst : float, s
         MuJoCo contact ``solref`` time constant: 4 steps. At 2 steps (MuJoCo's stiffest) the
         contacts of light objects chattered and some held grasps slipped.
