@@ -174,6 +174,7 @@ def _run_validation(result, surface, args, result_path=None):
             n_controls=args.controls,
             seed=args.seed,
             n_threads=args.threads,
+            n_workers=args.workers,
             result_path=result_path,
             progress=bar.update,
         )
@@ -285,7 +286,15 @@ def _add_sim_options(p):
         default=None,
         help="perturbation directions per grasp (default 32)",
     )
-    p.add_argument("--threads", type=_positive_int, default=2, help="simulation threads")
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=2,
+        help="processes testing grasps in parallel (default 2)",
+    )
+    p.add_argument(
+        "--threads", type=_positive_int, default=1, help="rollout threads per worker (default 1)"
+    )
     p.add_argument(
         "--finger-radius",
         type=float,

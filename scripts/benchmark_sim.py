@@ -1,10 +1,10 @@
 """Benchmark the physics harness: trials per second with the default settings, by thread count.
 
-    python scripts/benchmark_sim.py [--mesh models/knight.obj] [--grasps 20] [--threads 1 2]
+    python scripts/benchmark_sim.py [--mesh models/knight.obj] [--grasps 40]
 
 Computes the regions for real fingertips once, then validates ``--grasps`` ICR grasps (no
-controls) with each thread count and prints the wall time, the trials per second (each trial
-the full settle and hold time) and the time spent simulating versus building scenes.
+controls) with each combination of worker processes and rollout threads, and prints the wall
+time and the trials per second (each trial the full ramp, settle and hold time).
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from pathlib import Path
 import mujoco
 
 import sim
+from sim.trials import SETTLE_TIME
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,27 +25,32 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mesh", type=Path, default=ROOT / "models" / "knight.obj")
-    parser.add_argument("--grasps", type=int, default=20)
-    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    parser.add_argument("--grasps", type=int, default=40)
     args = parser.parse_args()
 
     p = sim.physical_icr(args.mesh, alpha=0.5, seed=0)
     config = sim.resolve_config(sim.SimConfig(), p.surface, p.result.min_quality)
-    steps = round((0.05 + config.hold_time) / config.timestep)
+    steps = round((SETTLE_TIME + config.hold_time) / config.timestep)
     print(
         f"cores {os.cpu_count()}  mujoco {mujoco.__version__}  mesh {args.mesh.name}  "
         f"{args.grasps} grasps x {config.n_directions + 1} directions (the set and the weakest), "
         f"{steps} steps per trial "
         f"(timestep {config.timestep} s)"
     )
-    print(f"{'threads':>7s} {'wall s':>7s} {'trials/s':>9s}")
-    for n in args.threads:
+    print(f"{'workers':>7s} {'threads':>7s} {'wall s':>7s} {'trials/s':>9s}")
+    for workers, threads in ((1, 1), (1, 2), (2, 1)):
         t0 = time.perf_counter()
         report = sim.validate(
-            p.result, surface=p.surface, n_samples=args.grasps, n_controls=0, n_threads=n, seed=0
+            p.result,
+            surface=p.surface,
+            n_samples=args.grasps,
+            n_controls=0,
+            n_threads=threads,
+            n_workers=workers,
+            seed=0,
         )
         wall = time.perf_counter() - t0
-        print(f"{n:7d} {wall:7.2f} {report.n_trials / wall:9.1f}")
+        print(f"{workers:7d} {threads:7d} {wall:7.2f} {report.n_trials / wall:9.1f}")
 
 
 if __name__ == "__main__":

@@ -159,6 +159,62 @@ def _versions() -> dict:
     }
 
 
+def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads):
+    """Place, build and simulate one grasp: (GraspOutcome, largest contact dim)."""
+    placement = proximity.place(g.points, g.normals, config.finger_radius)
+    if not placement.ok:
+        return GraspOutcome(g, placement.reason), 0
+    scene = build_scene(surface, g.points, g.normals, placement.centres, g.faces, config)
+    datas = [mujoco.MjData(scene.model) for _ in range(n_threads)]
+    weakest = weakest_direction(surface.wrenches_at(g.points, g.faces))
+    own = np.vstack([directions, weakest])
+    trials, dim = run_trials(scene, own, magnitude, surface.torque_length, config, datas)
+    outcome = GraspOutcome(
+        g,
+        "ok",
+        tuple(float(f) for f in scene.preload),
+        scene.balance_residual,
+        tuple(trials),
+        tuple(float(x) for x in weakest),
+    )
+    return outcome, dim
+
+
+_WORKER = {}
+
+
+def _worker_init(job):
+    _WORKER["job"] = job
+    _WORKER["proximity"] = ObjectProximity(job[0].mesh)  # coal's BVH is rebuilt per process
+
+
+def _worker_run(grasps):
+    return [_test_grasp(g, _WORKER["proximity"], *_WORKER["job"]) for g in grasps]
+
+
+def _test_in_pool(grasps, job, n_workers, progress):
+    """Test grasps in worker processes, in small chunks so the progress bar moves; results
+    keep the order of ``grasps``. Workers are forked where the platform can (no re-import of
+    the caller's main module; nothing runs in threads between rollouts), else spawned."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    chunk = max(1, min(8, len(grasps) // (4 * n_workers) or 1))
+    parts = [grasps[i : i + chunk] for i in range(0, len(grasps), chunk)]
+    out = [None] * len(parts)
+    methods = multiprocessing.get_all_start_methods()
+    ctx = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+    with ProcessPoolExecutor(
+        n_workers, mp_context=ctx, initializer=_worker_init, initargs=(job,)
+    ) as pool:
+        futures = {pool.submit(_worker_run, part): k for k, part in enumerate(parts)}
+        for fut in as_completed(futures):
+            out[futures[fut]] = fut.result()
+            if progress:
+                progress(len(parts[futures[fut]]))
+    return [x for part in out for x in part]
+
+
 def validate(
     result: icr.IcrResult,
     *,
@@ -167,7 +223,8 @@ def validate(
     n_samples: int = 200,
     n_controls: int = 200,
     seed: int = 0,
-    n_threads: int = 2,
+    n_threads: int = 1,
+    n_workers: int = 2,
     result_path: str | None = None,
     progress=None,
 ) -> ValidationReport:
@@ -184,7 +241,11 @@ def validate(
     seed : int
         Seeds the samples and the random directions.
     n_threads : int
-        Threads of ``mujoco.rollout``.
+        Threads of ``mujoco.rollout`` in each worker.
+    n_workers : int
+        Processes testing grasps in parallel (1: in this process). Placement and scene
+        building are Python, so processes scale where rollout threads do not (on the knight,
+        2 threads in one process ran 218 trials/s against 180 for one).
     progress : callable, optional
         Called with 1 after each grasp.
 
@@ -196,6 +257,7 @@ def validate(
     icr.errors.check_range("n_samples", n_samples, low=0)
     icr.errors.check_range("n_controls", n_controls, low=0)
     icr.errors.check_range("n_threads", n_threads, low=1, high=64)
+    icr.errors.check_range("n_workers", n_workers, low=1, high=64)
     if surface is None:
         surface = surface_for_result(result)
     config = resolve_config(config, surface, result.min_quality)
@@ -210,31 +272,17 @@ def validate(
         grasps += sample_controls(
             surface.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
         )
-    outcomes, max_dim = [], 0
-    for g in grasps:
-        placement = proximity.place(g.points, g.normals, config.finger_radius)
-        if not placement.ok:
-            outcomes.append(GraspOutcome(g, placement.reason))
-        else:
-            scene = build_scene(surface, g.points, g.normals, placement.centres, g.faces, config)
-            datas = [mujoco.MjData(scene.model) for _ in range(n_threads)]
-            wrenches = surface.wrenches_at(g.points, g.faces)
-            weakest = weakest_direction(wrenches)
-            own = np.vstack([directions, weakest])
-            trials, dim = run_trials(scene, own, magnitude, surface.torque_length, config, datas)
-            max_dim = max(max_dim, dim)
-            outcomes.append(
-                GraspOutcome(
-                    g,
-                    "ok",
-                    tuple(float(f) for f in scene.preload),
-                    scene.balance_residual,
-                    tuple(trials),
-                    tuple(float(x) for x in weakest),
-                )
-            )
-        if progress:
-            progress(1)
+    job = (surface, config, directions, magnitude, n_threads)
+    if n_workers == 1:
+        outcomes = []
+        for g in grasps:
+            outcomes.append(_test_grasp(g, proximity, *job))
+            if progress:
+                progress(1)
+    else:
+        outcomes = _test_in_pool(grasps, job, n_workers, progress)
+    max_dim = max((dim for _, dim in outcomes), default=0)
+    outcomes = [o for o, _ in outcomes]
     return ValidationReport(
         result=result,
         result_path=result_path,

@@ -176,13 +176,20 @@ def test_overlapping_fingers_are_refused(box_surface):
     assert config.finger_radius < r
 
 
-def test_validation_repeats_for_a_seed(box_surface):
+def test_validation_repeats_for_a_seed_in_one_or_two_processes(box_surface):
     result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, coverage="face", seed=1)
     runs = [
         sim.validate(
-            result, surface=box_surface, config=FAST, n_samples=2, n_controls=2, seed=3, n_threads=1
+            result,
+            surface=box_surface,
+            config=FAST,
+            n_samples=2,
+            n_controls=2,
+            seed=3,
+            n_threads=1,
+            n_workers=workers,
         ).to_dict()
-        for _ in range(2)
+        for workers in (1, 2)
     ]
     for r in runs:
         r["summary"].pop("wall_time_s")
