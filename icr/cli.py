@@ -188,7 +188,7 @@ def _export_xml(report, surface, path):
         raise IcrError("no ICR grasp could be placed: nothing to export")
     g = outcome.grasp
     centres = g.points - report.config.finger_radius * g.normals
-    scene = build_scene(surface, g.points, g.normals, centres, g.faces, report.config)
+    scene = build_scene(surface, g.points, g.normals, centres, g.faces, report.config, visual=True)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(scene.spec.to_xml())

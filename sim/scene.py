@@ -128,8 +128,12 @@ def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
 def _convex_clusters(surface, patch, tol):
     """Split the patch into groups of edge-connected faces whose surface is convex: every
     vertex of a group lies on the inner side (within ``tol``) of every face of the group, and
-    the normals stay within 60 degrees of their mean."""
-    mesh = surface.mesh
+    the normals stay within 60 degrees of their mean. Grown face by face, each addition
+    checked incrementally (its new vertices against the group's planes, the group's vertices
+    against its plane)."""
+    verts = np.asarray(surface.mesh.vertices, dtype=float)
+    tris = np.asarray(surface.mesh.faces)
+    normals = surface.normals
     nb = surface.neighbours
     left = set(int(f) for f in patch)
     clusters = []
@@ -138,20 +142,31 @@ def _convex_clusters(surface, patch, tol):
             continue
         left.discard(seed)
         group, queue = [seed], [seed]
+        gverts = list(tris[seed])
+        nsum = normals[seed].copy()
         while queue:
             f = queue.pop()
             for g in nb.indices[nb.indptr[f] : nb.indptr[f + 1]].tolist():
                 if g not in left:
                     continue
-                trial = [*group, g]
-                verts = mesh.vertices[np.unique(mesh.faces[trial])]
-                n = surface.normals[trial]
-                a = mesh.vertices[mesh.faces[trial, 0]]
-                depth = np.einsum("fd,vfd->vf", n, verts[:, None, :] - a[None])
-                mean = n.sum(axis=0)
-                mean /= np.linalg.norm(mean)
-                if depth.min() >= -tol and np.all(n @ mean > 0.5):
+                new = [v for v in tris[g] if v not in gverts]
+                n_g, a_g = normals[g], verts[tris[g, 0]]
+                planes_n = normals[group]
+                planes_a = verts[tris[group, 0]]
+                ok = (
+                    not new
+                    or (
+                        np.einsum("fd,vfd->vf", planes_n, verts[new][:, None] - planes_a) >= -tol
+                    ).all()
+                ) and ((verts[gverts] - a_g) @ n_g >= -tol).all()
+                if ok:
+                    mean = nsum + n_g
+                    mean /= np.linalg.norm(mean)
+                    ok = (planes_n @ mean > 0.5).all() and n_g @ mean > 0.5
+                if ok:
                     group.append(g)
+                    gverts.extend(new)
+                    nsum += n_g
                     left.discard(g)
                     queue.append(g)
         clusters.append(group)
@@ -173,7 +188,7 @@ def _collision_pieces(surface, patch, finger, thickness, tol):
 
 
 def build_scene(
-    surface, points, normals, centres, faces, config: SimConfig, *, wrenches=None
+    surface, points, normals, centres, faces, config: SimConfig, *, wrenches=None, visual=False
 ) -> Scene:
     """Build the MuJoCo scene of one grasp.
 
@@ -190,6 +205,9 @@ def build_scene(
         Resolved (:meth:`SimConfig.resolved`: finger radius and mass set).
     wrenches : (k, 6) float, optional
         Scaled contact wrenches for the preload; computed from the points if not given.
+    visual : bool
+        Also add the whole mesh as a visual geom (for the MJCF export and viewers); it plays
+        no part in the dynamics.
     """
     mesh = surface.mesh
     r = float(config.finger_radius)
@@ -223,21 +241,22 @@ def build_scene(
         inertia[0, 2],
         inertia[1, 2],
     ]
-    spec.add_mesh(
-        name="object_visual",
-        uservert=mesh.vertices.ravel().tolist(),
-        userface=mesh.faces.ravel().tolist(),
-    )
-    obj.add_geom(
-        name="object_visual",
-        type=mujoco.mjtGeom.mjGEOM_MESH,
-        meshname="object_visual",
-        contype=0,
-        conaffinity=0,
-        group=1,
-        rgba=[0.75, 0.75, 0.78, 1],
-        mass=0,
-    )
+    if visual:  # compiling the full mesh costs more than the rest of the scene
+        spec.add_mesh(
+            name="object_visual",
+            uservert=mesh.vertices.ravel().tolist(),
+            userface=mesh.faces.ravel().tolist(),
+        )
+        obj.add_geom(
+            name="object_visual",
+            type=mujoco.mjtGeom.mjGEOM_MESH,
+            meshname="object_visual",
+            contype=0,
+            conaffinity=0,
+            group=1,
+            rgba=[0.75, 0.75, 0.78, 1],
+            mass=0,
+        )
 
     solref = [config.contact_timeconst, config.contact_dampratio]
     solimp = [_SOLIMP[0], _SOLIMP[1], _SOLIMP[2] * r, 0.5, 2]
