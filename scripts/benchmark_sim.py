@@ -1,10 +1,11 @@
 """Benchmark the physics harness: trials per second with the default settings, by thread count.
 
-    python scripts/benchmark_sim.py [--mesh models/knight.obj] [--grasps 40]
+    python scripts/benchmark_sim.py [--mesh models/knight.obj] [--grasps 200] [--controls 200]
 
-Computes the regions for real fingertips once, then validates ``--grasps`` ICR grasps (no
-controls) with each combination of worker processes and rollout threads, and prints the wall
-time and the trials per second (each trial the full ramp, settle and hold time).
+Computes the regions for real fingertips once, then validates ``--grasps`` ICR grasps and
+``--controls`` controls (the main job's defaults) with each combination of worker processes
+and rollout threads, and prints the wall time of the validation (sampling, placement, scene
+building and simulation) and the trials per second (each trial the full ramp, settle and hold).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mesh", type=Path, default=ROOT / "models" / "knight.obj")
-    parser.add_argument("--grasps", type=int, default=40)
+    parser.add_argument("--grasps", type=int, default=200)
+    parser.add_argument("--controls", type=int, default=200)
     args = parser.parse_args()
 
     p = sim.physical_icr(args.mesh, alpha=0.5, seed=0)

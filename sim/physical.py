@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import warnings
 
+import numpy as np
+
 import icr
 
 from .config import DEFAULT_CONFIG, SimConfig
@@ -57,6 +59,7 @@ def physical_icr(
             if coverage == "face"
             else "centroid",
             "allowed_faces": int(reach.sum()),
+            "faces": np.flatnonzero(reach).tolist(),
         },
     )
     return icr.Pipeline(

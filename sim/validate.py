@@ -159,6 +159,21 @@ def _versions() -> dict:
     }
 
 
+def _reachable(result, surface, proximity, config):
+    """Faces a fingertip can reach: from the result when it was filtered for the same finger
+    radius with face tests (``icr run``), else computed with coal."""
+    cf = result.contact_filter or {}
+    if (
+        cf.get("faces") is not None
+        and cf.get("finger_radius") == config.finger_radius
+        and (result.coverage == "face")
+    ):
+        mask = np.zeros(surface.n_faces, dtype=bool)
+        mask[np.asarray(cf["faces"], dtype=np.int64)] = True
+        return mask
+    return reachable_faces(proximity, surface, config.finger_radius, coverage="face")
+
+
 def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads):
     """Place, build and simulate one grasp: (GraspOutcome, largest contact dim)."""
     placement = proximity.place(g.points, g.normals, config.finger_radius)
@@ -268,7 +283,7 @@ def validate(
 
     grasps = sample_region_grasps(surface, result, n_samples, rng)
     if n_controls:
-        reach = reachable_faces(proximity, surface, config.finger_radius, coverage="face")
+        reach = _reachable(result, surface, proximity, config)
         grasps += sample_controls(
             surface.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
         )
