@@ -2,10 +2,12 @@
 
     python scripts/benchmark_sim.py [--mesh models/knight.obj] [--grasps 200] [--controls 200]
 
-Computes the regions for real fingertips once, then validates ``--grasps`` ICR grasps and
-``--controls`` controls (the main job's defaults) with each combination of worker processes
-and rollout threads, and prints the wall time of the validation (sampling, placement, scene
-building and simulation) and the trials per second (each trial the full ramp, settle and hold).
+Computes the regions for real fingertips once, then validates ``--grasps`` ICR grasps with
+one and two worker processes or rollout threads, and once more with ``--controls`` controls
+as well (the main job's mix), printing the wall time of each validation (sampling,
+placement, scene building and simulation) and the trials per second (each trial the full
+ramp, settle and hold). Held grasps keep seven contacts in every step; escaping controls
+lose theirs, so their steps are cheaper and the mix runs faster.
 """
 
 from __future__ import annotations
@@ -35,24 +37,36 @@ def main() -> None:
     steps = round((SETTLE_TIME + config.hold_time) / config.timestep)
     print(
         f"cores {os.cpu_count()}  mujoco {mujoco.__version__}  mesh {args.mesh.name}  "
-        f"{args.grasps} grasps x {config.n_directions + 1} directions (the set and the weakest), "
-        f"{steps} steps per trial "
-        f"(timestep {config.timestep} s)"
+        f"{config.n_directions + 1} directions per grasp (the set and the weakest), {steps} "
+        f"steps per trial (timestep {config.timestep} s)"
     )
-    print(f"{'workers':>7s} {'threads':>7s} {'wall s':>7s} {'trials/s':>9s}")
-    for workers, threads in ((1, 1), (1, 2), (2, 1)):
+    print(
+        f"{'grasps':>16s} {'workers':>7s} {'threads':>7s} {'trials':>7s} {'wall s':>7s} "
+        f"{'trials/s':>9s}"
+    )
+    runs = [
+        (args.grasps, 0, 1, 1),
+        (args.grasps, 0, 1, 2),
+        (args.grasps, 0, 2, 1),
+        (args.grasps, args.controls, 2, 1),
+    ]
+    for n_icr, n_ctl, workers, threads in runs:
         t0 = time.perf_counter()
         report = sim.validate(
             p.result,
             surface=p.surface,
-            n_samples=args.grasps,
-            n_controls=0,
+            n_samples=n_icr,
+            n_controls=n_ctl,
             n_threads=threads,
             n_workers=workers,
             seed=0,
         )
         wall = time.perf_counter() - t0
-        print(f"{workers:7d} {threads:7d} {wall:7.2f} {report.n_trials / wall:9.1f}")
+        label = f"{n_icr} icr + {n_ctl} ctl"
+        print(
+            f"{label:>16s} {workers:7d} {threads:7d} {report.n_trials:7d} {wall:7.2f} "
+            f"{report.n_trials / wall:9.1f}"
+        )
 
 
 if __name__ == "__main__":
