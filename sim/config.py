@@ -53,12 +53,12 @@ class SimConfig:
     max_translation : float
         Held if the object's centre of mass moves less than this fraction of the torque length.
         Measured (200 ICR grasps x 32 directions each on five objects, alpha 0.5): held grasps
-        moved at most 4.8e-4 (box), 2.1e-3 (knight), 8.7e-4 (mug), 4.5e-4 (drill) and 7.2e-4
+        moved at most 4.8e-4 (box), 1.9e-3 (knight), 6.5e-4 (mug), 4.4e-4 (drill) and 7.0e-4
         (banana); escaping controls typically moved more than 0.1 in their worst direction.
         0.01 sits five times above the largest held motion.
     max_rotation_deg : float, degrees
-        Held if the object rotates less than this. Held grasps turned at most 0.15 (box), 0.30
-        (knight), 0.09 (mug), 0.07 (drill) and 0.21 (banana) degrees; 1 degree is three times
+        Held if the object rotates less than this. Held grasps turned at most 0.14 (box), 0.29
+        (knight), 0.07 (mug), 0.07 (drill) and 0.21 (banana) degrees; 1 degree is three times
         the largest.
     contact_timeconst : float, s
         MuJoCo contact ``solref`` time constant: 4 steps. At 2 steps (MuJoCo's stiffest) the
