@@ -30,6 +30,15 @@ def _load(mesh, torque_length):
         return load_surface(mesh, torque_length=torque_length)
 
 
+def _tolerance_line(r) -> str:
+    if r.tolerance is None:
+        return "tolerance   none stated: with centroid coverage only face centroids are guaranteed"
+    m = r.tolerance["min_m"]
+    if m is None:
+        return "tolerance   unbounded: every region covers its whole surface"
+    return f"tolerance   each finger may miss its point by up to {m * 1e3:.3g} mm"
+
+
 def _summary(p, wall: float) -> str:
     r, s = p.result, p.surface
     t = r.timings_s
@@ -48,6 +57,7 @@ def _summary(p, wall: float) -> str:
         f"{t['regions'] * 1e3:.1f} ms, Q_r = {r.min_quality:.4g}",
         f"regions     faces per finger: {sizes}",
         f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
+        _tolerance_line(r),
         f"total       {sum(t.values()) * 1e3:.1f} ms in the three phases, {wall:.2f} s wall",
     ]
     return "\n".join(lines)

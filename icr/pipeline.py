@@ -5,6 +5,8 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 
+import numpy as np
+
 from .grasp import as_rng
 from .optimize import OptimizationResult, optimize_grasp
 from .regions import Regions, compute_regions
@@ -23,6 +25,14 @@ class Pipeline:
     optimization: OptimizationResult
     regions: Regions
     result: IcrResult
+
+
+def _tolerance(surface, grasp, regions) -> dict:
+    from .tolerance import region_tolerances
+
+    radii = region_tolerances(surface, grasp.faces, regions.faces)
+    finite = [float(r) if np.isfinite(r) else None for r in radii]
+    return {"radii_m": finite, "min_m": float(radii.min()) if np.isfinite(radii.min()) else None}
 
 
 def _version() -> str:
@@ -92,6 +102,7 @@ def run_pipeline(
         warnings=tuple(notes),
         version=_version(),
         contact_filter=contact_filter,
+        tolerance=_tolerance(surface, opt.grasp, regions) if coverage == "face" else None,
     )
     return Pipeline(surface, search, opt, regions, result)
 

@@ -57,6 +57,10 @@ class IcrResult:
     contact_filter : dict or None
         How contacts were restricted beyond the mesh's non-degenerate faces, e.g. to the faces
         a fingertip of some radius can reach: ``{"reason": str, "allowed_faces": int, ...}``.
+    tolerance : dict or None
+        With ``coverage="face"``: ``{"radii_m": [...], "min_m": float}``, how far each finger
+        may miss its grasp point and stay in its region (:mod:`icr.tolerance`; ``None`` stands
+        for unbounded).
     """
 
     mesh: dict
@@ -77,6 +81,7 @@ class IcrResult:
     warnings: tuple[str, ...] = ()
     version: str = ""
     contact_filter: dict | None = None
+    tolerance: dict | None = None
 
     @property
     def quality(self) -> float:
@@ -200,6 +205,7 @@ def load_result(path) -> IcrResult:
             warnings=tuple(d.get("warnings", ())),
             version=str(d.get("version", "")),
             contact_filter=d.get("contact_filter"),
+            tolerance=d.get("tolerance"),
         )
     except (TypeError, KeyError, ValueError) as exc:
         raise ResultFileError(f"{path} has a malformed field ({exc})") from None
