@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 import warnings
@@ -285,6 +286,95 @@ def cmd_run(args) -> int:
     return 0
 
 
+def _study_markdown(report) -> str:
+    lines = [
+        f"# ICR study of `{Path(report.mesh).name}`",
+        "",
+        f"Seed {report.settings['seed']}; versions {report.versions}.",
+        "",
+        "## Alpha sweep (face coverage, reachable faces)",
+        "",
+        "| alpha | Q_r | region sizes | region areas (mm^2) | guaranteed grasps | tolerance (mm) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for a in report.alpha_sweep:
+        tol = "unbounded" if a["tolerance_m"] is None else f"{a['tolerance_m'] * 1e3:.3g}"
+        areas = " ".join(f"{x * 1e6:.3g}" for x in a["region_areas_m2"])
+        lines.append(
+            f"| {a['alpha']:g} | {a['min_quality']:.4g} | "
+            f"{' '.join(map(str, a['region_sizes']))} | {areas} | {a['n_grasps']:,} | "
+            f"{tol} |"
+        )
+    lines += [
+        "",
+        f"## Positioning errors (alpha {report.settings['alpha']:g}, "
+        f"{report.settings['n']} perturbed grasps per level, "
+        f"{report.settings['n_physics']} simulated)",
+        "",
+    ]
+    for name, curve in report.curves.items():
+        lines += [
+            f"### {name.replace('_', ' ')} grasp",
+            "",
+            "| sigma (mm) | force closure | quality >= Q_r | inside regions | held | "
+            "within tolerance (of them below Q_r) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for p in curve:
+            held = "-" if p.held is None else f"{p.held:.2f} ({p.n_held_tested})"
+            inside = "-" if p.inside_regions != p.inside_regions else f"{p.inside_regions:.2f}"
+            lines.append(
+                f"| {p.sigma * 1e3:.3g} | {p.force_closure:.2f} | "
+                f"{p.above_min_quality:.2f} | {inside} | {held} | "
+                f"{p.within_tolerance} ({p.within_tolerance_below_min}) |"
+            )
+        lines.append("")
+    return "\n".join(lines)
+
+
+def cmd_study(args) -> int:
+    from tqdm import tqdm
+
+    from sim.plots import plot_error_curves
+    from sim.study import run_study
+
+    from .plots import plot_convergence, plot_regions
+
+    mesh = Path(args.mesh) if args.mesh else _default_mesh()
+    folder = Path(args.out_dir) if args.out_dir else Path(f"{mesh.stem}-icr-study")
+    folder.mkdir(parents=True, exist_ok=True)
+    alphas = tuple(args.alphas)
+    with tqdm(
+        total=len(set(alphas) | {args.alpha}) + 2, desc="study", leave=False, disable=None
+    ) as bar:
+        report = run_study(
+            mesh,
+            alphas=alphas,
+            alpha=args.alpha,
+            n=args.samples,
+            n_physics=args.physics,
+            seed=args.seed,
+            config=_sim_config(args),
+            n_workers=args.workers,
+            progress=bar.update,
+        )
+    (folder / "study.json").write_text(json.dumps(report.to_dict(), indent=1) + "\n")
+    for a, p in report.pipelines.items():
+        plot_regions(p.surface, p.result, folder / f"regions_alpha_{a:g}.png")
+    main = report.pipelines[args.alpha]
+    plot_convergence(main.result, folder / "convergence.png")
+    _histogram(main, folder / "quality.png", 1_000_000, args.seed)
+    plot_error_curves(report, folder / "positioning.png")
+    md = _study_markdown(report)
+    (folder / "study.md").write_text(md + "\n")
+    print(md)
+    print(
+        f"wrote       {folder}/study.json, study.md, positioning.png, regions_alpha_*.png, "
+        "convergence.png, quality.png"
+    )
+    return 0
+
+
 def _add_sim_options(p):
     p.add_argument("--samples", type=_nonneg_int, default=200, help="ICR grasps to test")
     p.add_argument(
@@ -408,6 +498,26 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out-dir", help="report folder (default: MESHNAME-icr-run)")
     _add_sim_options(run)
     run.set_defaults(func=cmd_run)
+
+    st = sub.add_parser(
+        "study",
+        help="alpha sweep and robustness to positioning errors",
+        description="Regions at several alphas, and the fraction of grasps "
+        "that survive finger-positioning errors, analytically and in MuJoCo.",
+    )
+    st.add_argument("mesh", nargs="?", help="mesh file (default: the bundled knight)")
+    st.add_argument("--alphas", type=float, nargs="+", default=[0.75, 0.5, 0.25, 1e-5])
+    st.add_argument("--alpha", type=float, default=0.5, help="alpha of the error study")
+    st.add_argument("--seed", type=int, default=0)
+    st.add_argument(
+        "--physics",
+        type=_nonneg_int,
+        default=20,
+        help="perturbed grasps simulated per error level (default 20)",
+    )
+    st.add_argument("--out-dir", help="report folder (default: MESHNAME-icr-study)")
+    _add_sim_options(st)
+    st.set_defaults(func=cmd_study, samples=200)
     return parser
 
 

@@ -12,7 +12,7 @@ from .placement import ObjectProximity, Placement, reachable_faces
 from .sampling import SampledGrasp, sample_controls, sample_region_grasps
 from .scene import Scene, build_scene, object_mass, preload_forces, resolve_config
 from .trials import FrictionalContactError, TrialResult, direction_set, run_trials
-from .validate import GraspOutcome, ValidationReport, surface_for_result, validate
+from .validate import GraspOutcome, ValidationReport, simulate_grasps, surface_for_result, validate
 
 __all__ = [
     "FrictionalContactError",
@@ -34,6 +34,7 @@ __all__ = [
     "run_trials",
     "sample_controls",
     "sample_region_grasps",
+    "simulate_grasps",
     "surface_for_result",
     "validate",
 ]

@@ -104,3 +104,36 @@ def plot_held_grasp(surface, report: ValidationReport, path):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_error_curves(report, path):
+    """Fractions of perturbed grasps against the error's standard deviation (mm)."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
+    tol_mm = report.settings["tolerance_m"] * 1e3
+    for ax, name in zip(axes, ("optimal", "first_force_closure"), strict=True):
+        curve = report.curves[name]
+        s = np.array([p.sigma for p in curve]) * 1e3
+        series = [
+            ("force closure", [p.force_closure for p in curve], "o-"),
+            ("quality >= Q_r", [p.above_min_quality for p in curve], "s-"),
+            ("inside the regions", [p.inside_regions for p in curve], "^-"),
+            ("held in MuJoCo", [np.nan if p.held is None else p.held for p in curve], "d--"),
+        ]
+        for label, values, style in series:
+            if not np.all(np.isnan(np.asarray(values, dtype=float))):
+                ax.plot(s, values, style, ms=4, label=label)
+        ax.axvline(tol_mm, color="k", ls=":", lw=1, label=f"tolerance {tol_mm:.3g} mm")
+        ax.set(
+            xscale="log",
+            xlabel="finger positioning error sigma (mm)",
+            title="locally optimal grasp"
+            if name == "optimal"
+            else "first force-closure grasp (Algorithm 1)",
+        )
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("fraction of perturbed grasps")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -159,6 +159,50 @@ def _versions() -> dict:
     }
 
 
+def simulate_grasps(
+    surface,
+    grasps,
+    config,
+    directions,
+    magnitude,
+    *,
+    proximity=None,
+    n_threads=1,
+    n_workers=1,
+    progress=None,
+):
+    """Place and simulate given grasps with the direction set (plus each one's weakest).
+
+    Parameters
+    ----------
+    surface : icr.ContactSurface
+    grasps : list of SampledGrasp
+    config : SimConfig
+        Resolved (:func:`sim.resolve_config`).
+    directions : (d, 6) float
+    magnitude : float
+        Perturbation size in the scaled wrench norm.
+
+    Returns
+    -------
+    outcomes : list of GraspOutcome
+        In the order of ``grasps``.
+    max_dim : int
+        Largest contact ``dim`` seen.
+    """
+    job = (surface, config, directions, magnitude, n_threads)
+    if n_workers == 1:
+        proximity = proximity or ObjectProximity(surface.mesh)
+        results = []
+        for g in grasps:
+            results.append(_test_grasp(g, proximity, *job))
+            if progress:
+                progress(1)
+    else:
+        results = _test_in_pool(grasps, job, n_workers, progress)
+    return [o for o, _ in results], max((dim for _, dim in results), default=0)
+
+
 def _reachable(result, surface, proximity, config):
     """Faces a fingertip can reach: from the result when it was filtered for the same finger
     radius with face tests (``icr run``), else computed with coal."""
@@ -287,17 +331,17 @@ def validate(
         grasps += sample_controls(
             surface.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
         )
-    job = (surface, config, directions, magnitude, n_threads)
-    if n_workers == 1:
-        outcomes = []
-        for g in grasps:
-            outcomes.append(_test_grasp(g, proximity, *job))
-            if progress:
-                progress(1)
-    else:
-        outcomes = _test_in_pool(grasps, job, n_workers, progress)
-    max_dim = max((dim for _, dim in outcomes), default=0)
-    outcomes = [o for o, _ in outcomes]
+    outcomes, max_dim = simulate_grasps(
+        surface,
+        grasps,
+        config,
+        directions,
+        magnitude,
+        proximity=proximity,
+        n_threads=n_threads,
+        n_workers=n_workers,
+        progress=progress,
+    )
     return ValidationReport(
         result=result,
         result_path=result_path,

@@ -230,3 +230,42 @@ def test_icr_core_does_not_import_mujoco():
         "assert 'mujoco' not in sys.modules and 'coal' not in sys.modules"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_study_writes_its_report_folder(tmp_path, capsys):
+    out = tmp_path / "study"
+    code, stdout, err = _run(
+        [
+            "study",
+            MODELS / "box.obj",
+            "--alphas",
+            "0.75",
+            "0.5",
+            "--samples",
+            "20",
+            "--physics",
+            "1",
+            "--directions",
+            "12",
+            "--out-dir",
+            out,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    assert "Alpha sweep" in stdout and "Positioning errors" in stdout
+    d = json.loads((out / "study.json").read_text())
+    assert d["schema"] == "icr-study/1"
+    assert [a["alpha"] for a in d["alpha_sweep"]] == [0.75, 0.5]
+    optimal = d["positioning"]["optimal"]
+    assert all(p["within_tolerance_below_min"] == 0 for p in optimal)
+    assert optimal[0]["inside_regions"] >= optimal[-1]["inside_regions"]
+    for name in (
+        "study.md",
+        "positioning.png",
+        "regions_alpha_0.75.png",
+        "regions_alpha_0.5.png",
+        "convergence.png",
+        "quality.png",
+    ):
+        assert (out / name).is_file(), name
