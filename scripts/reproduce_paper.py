@@ -16,6 +16,7 @@ import statistics
 from pathlib import Path
 
 import numpy as np
+import scipy
 from tqdm import tqdm
 
 import icr
@@ -63,8 +64,9 @@ def main() -> None:
     args = parser.parse_args()
 
     lines = [
-        f"Seeds 0..{args.seeds - 1}, centroid coverage, `icr` {icr.__version__}, "
-        f"{os.cpu_count()} cores. Ours: median (min-max) over seeds; paper: its one run.",
+        f"Seeds 0..{args.seeds - 1}, centroid coverage, `icr` {icr.__version__}, numpy "
+        f"{np.__version__}, scipy {scipy.__version__}, {os.cpu_count()} cores. Ours: median "
+        "(min-max) over seeds; paper: its one run.",
         "",
     ]
     for model in ("box", "knight"):
