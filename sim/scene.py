@@ -53,8 +53,6 @@ class Scene:
     mass : float, kg
     com : (3,) float, m
         Centre of mass in the object frame.
-    pair_fingers : (p,) int
-        Finger of each contact pair.
     """
 
     spec: mujoco.MjSpec
@@ -64,7 +62,6 @@ class Scene:
     ctrl: np.ndarray
     mass: float
     com: np.ndarray
-    pair_fingers: np.ndarray
 
 
 def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
@@ -263,7 +260,6 @@ def build_scene(
     thickness = r
     patch_radius = config.patch_radius(surface.torque_length)
     tree = cKDTree(mesh.vertices)
-    pair_fingers = []
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
     for i in range(k):
         n = normals[i]
@@ -314,7 +310,6 @@ def build_scene(
                 solimp=solimp,
                 margin=_MARGIN * r,
             )
-            pair_fingers.append(i)
     model = spec.compile()
     ctrl = preload / config.finger_kp
     return Scene(
@@ -325,5 +320,4 @@ def build_scene(
         ctrl=ctrl,
         mass=mass,
         com=com,
-        pair_fingers=np.array(pair_fingers),
     )
