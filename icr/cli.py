@@ -206,10 +206,9 @@ def _export_xml(report, surface, path):
     return path
 
 
-def _write_validation(report, surface, args, default_out: Path, plot: Path | None):
+def _write_validation(report, surface, out: Path, plot: Path | None, export_xml):
     from sim.plots import plot_displacements, plot_held_grasp
 
-    out = Path(args.out) if args.out else default_out
     report.save(out)
     print(f"wrote       {out}")
     if plot:
@@ -218,8 +217,8 @@ def _write_validation(report, surface, args, default_out: Path, plot: Path | Non
         plot_displacements(report, plot)
         plot_held_grasp(surface, report, f"{stem}_grasp.png")
         print(f"wrote       {plot}, {stem}_grasp.png")
-    if args.export_xml:
-        print(f"wrote       {_export_xml(report, surface, args.export_xml)} (MJCF, meshes inline)")
+    if export_xml:
+        print(f"wrote       {_export_xml(report, surface, export_xml)} (MJCF, meshes inline)")
 
 
 def cmd_validate(args) -> int:
@@ -232,13 +231,8 @@ def cmd_validate(args) -> int:
     surface = surface_for_result(result)
     report = _run_validation(result, surface, args, result_path=str(args.result))
     print(_validation_table(report))
-    _write_validation(
-        report,
-        surface,
-        args,
-        Path(args.result).with_suffix(".validation.json"),
-        Path(args.plot) if args.plot else None,
-    )
+    out = Path(args.out) if args.out else Path(args.result).with_suffix(".validation.json")
+    _write_validation(report, surface, out, args.plot, args.export_xml)
     return 0
 
 
@@ -279,9 +273,8 @@ def cmd_run(args) -> int:
     print(f"wrote       {folder}/result.json, regions.png, convergence.png, quality.png")
     report = _run_validation(p.result, p.surface, args, result_path=str(folder / "result.json"))
     print(_validation_table(report))
-    args.out = None
     _write_validation(
-        report, p.surface, args, folder / "validation.json", folder / "displacements.png"
+        report, p.surface, folder / "validation.json", folder / "displacements.png", args.export_xml
     )
     return 0
 
