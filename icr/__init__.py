@@ -17,6 +17,7 @@ from .errors import (
     ResultFileError,
 )
 from .grasp import Grasp
+from .numerics import Tolerances
 from .optimize import OptimizationResult, optimize_grasp
 from .pipeline import Pipeline, compute_icr, run_pipeline
 from .quality import face_quality, grasp_quality, hull_facets, is_force_closure
@@ -25,7 +26,6 @@ from .result import IcrResult, load_result
 from .search import SearchResult, find_force_closure_grasp
 from .surface import ContactSurface, load_surface
 from .symmetry import SymmetryReport, assess_symmetry
-from .tolerances import Tolerances
 from .wrench import contact_wrenches
 
 __version__ = "0.1.0"

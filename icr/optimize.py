@@ -24,6 +24,7 @@ import numpy as np
 
 from .errors import NoForceClosureError, ParameterError, check_range
 from .grasp import Grasp, as_rng
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .quality import (
     face_quality,
     face_replacement_scores,
@@ -33,7 +34,6 @@ from .quality import (
     simplex_inverse,
 )
 from .surface import ContactSurface
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 METHODS = ("first", "steepest")
 COVERAGES = ("centroid", "face")

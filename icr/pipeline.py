@@ -8,12 +8,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .grasp import as_rng
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .optimize import OptimizationResult, optimize_grasp
 from .regions import Regions, compute_regions
 from .result import IcrResult
 from .search import SearchResult, find_force_closure_grasp
 from .surface import ContactSurface, load_surface
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,7 @@ class Pipeline:
 
 
 def _tolerance(surface, grasp, regions) -> dict:
-    from .tolerance import region_tolerances
+    from .positioning import region_tolerances
 
     radii = region_tolerances(surface, grasp.faces, regions.faces)
     finite = [float(r) if np.isfinite(r) else None for r in radii]

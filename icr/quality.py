@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 
 _SIMPLEX_FACETS = np.array([[i for i in range(7) if i != j] for j in range(7)])
 _SIMPLEX_FACETS.flags.writeable = False

@@ -26,10 +26,10 @@ import numpy as np
 
 from .errors import NoForceClosureError, ParameterError, RegionError, check_range
 from .grasp import Grasp
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .optimize import check_grasp_faces
 from .quality import hull_facets
 from .surface import ContactSurface
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 COVERAGES = ("centroid", "face")
 

@@ -59,7 +59,7 @@ class IcrResult:
         a fingertip of some radius can reach: ``{"reason": str, "allowed_faces": int, ...}``.
     tolerance : dict or None
         With ``coverage="face"``: ``{"radii_m": [...], "min_m": float}``, how far each finger
-        may miss its grasp point and stay in its region (:mod:`icr.tolerance`; ``None`` stands
+        may miss its grasp point and stay in its region (:mod:`icr.positioning`; ``None`` stands
         for unbounded).
     """
 

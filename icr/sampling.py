@@ -7,9 +7,9 @@ import math
 import numpy as np
 
 from .grasp import as_rng
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .quality import grasp_quality, simplex_qualities
 from .surface import ContactSurface
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 _BLOCK = 50_000  # grasps scored per batch
 

@@ -21,10 +21,10 @@ import numpy as np
 
 from .errors import NearSymmetryError, NoForceClosureError, check_range
 from .grasp import Grasp, as_rng, check_n_fingers
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .quality import grasp_quality, simplex_facets, simplex_inverse
 from .surface import ContactSurface
 from .symmetry import describe_direction
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 _START_ATTEMPTS = 1000
 

@@ -18,7 +18,7 @@ import numpy as np
 import trimesh
 
 from .errors import MeshError, MeshWarning, ParameterError, check_range
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .wrench import contact_wrenches
 
 

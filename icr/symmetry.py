@@ -22,8 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .surface import ContactSurface
-from .tolerances import DEFAULT_TOLERANCES, Tolerances
 
 _AXIS_NAMES = ("force x", "force y", "force z", "torque x", "torque y", "torque z")
 

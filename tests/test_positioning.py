@@ -9,7 +9,7 @@ import pytest
 from conftest import MODELS
 
 import icr
-from icr.tolerance import region_tolerances
+from icr.positioning import region_tolerances
 
 
 def _top_side(surface):
