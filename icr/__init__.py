@@ -19,18 +19,21 @@ from .errors import (
 from .grasp import Grasp
 from .numerics import Tolerances
 from .optimize import OptimizationResult, optimize_grasp
-from .pipeline import Pipeline, compute_icr, run_pipeline
+from .pipeline import Pipeline, compute_icr, prepare_surface, run_pipeline
+from .positioning import AimPoints, aim_points
 from .quality import face_quality, grasp_quality, hull_facets, is_force_closure
 from .regions import Regions, compute_regions
 from .result import IcrResult, load_result
 from .search import SearchResult, find_force_closure_grasp
-from .surface import ContactSurface, load_surface
+from .surface import ContactSurface, load_analysed_surface, load_surface
 from .symmetry import SymmetryReport, assess_symmetry
+from .widening import WideningResult, widen_regions
 from .wrench import contact_wrenches
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "AimPoints",
     "ContactSurface",
     "Grasp",
     "IcrError",
@@ -48,7 +51,9 @@ __all__ = [
     "SearchResult",
     "SymmetryReport",
     "Tolerances",
+    "WideningResult",
     "__version__",
+    "aim_points",
     "assess_symmetry",
     "compute_icr",
     "compute_regions",
@@ -58,8 +63,11 @@ __all__ = [
     "grasp_quality",
     "hull_facets",
     "is_force_closure",
+    "load_analysed_surface",
     "load_result",
     "load_surface",
     "optimize_grasp",
+    "prepare_surface",
     "run_pipeline",
+    "widen_regions",
 ]

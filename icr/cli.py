@@ -429,7 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser(
         "regions",
         help="find a grasp, optimise it and grow its regions",
-        description="Algorithms 1-3 on a triangle mesh; writes an icr-result/1 file.",
+        description="Algorithms 1-3 on a triangle mesh; writes an icr-result/2 file.",
     )
     r.add_argument("mesh", nargs="?", help="mesh file (default: the bundled knight)")
     r.add_argument("--alpha", type=float, default=0.75, help="guaranteed fraction of Q, in (0, 1]")
@@ -471,7 +471,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Sample grasps from the regions and negative controls, hold "
         "the object with frictionless fingers in MuJoCo, perturb, judge.",
     )
-    v.add_argument("result", help="an icr-result/1 file")
+    v.add_argument("result", help="an icr-result/2 file")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--out", help="report file (default: RESULT.validation.json)")
     v.add_argument("--plot", help="write FILE.png (displacements) and FILE_grasp.png")

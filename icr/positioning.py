@@ -1,17 +1,56 @@
-"""Positioning tolerance of independent contact regions.
+"""Positioning tolerance of independent contact regions, and the points to aim at.
 
 With ``coverage="face"`` every point of every region face carries the guarantee, so a finger
-may land anywhere inside its region. The tolerance of region ``i`` is the radius of a
-geodesic disc around its grasp point (the centroid of the grasp face) that lies inside the
-region: here the Euclidean distance from the point to the region's boundary, a lower bound of
-the largest such radius (a surface path from the point across the boundary is at least as
-long as the straight line to where it crosses), and exact on flat regions. The grasp's
-tolerance is the smallest over its fingers: each finger may miss its point by up to that.
+may land anywhere inside its region. A region's tolerance about a point ``x`` inside it is the
+radius of a disc, measured across the surface, around ``x`` that lies inside the region: any
+surface path from ``x`` that leaves the region crosses one of its boundary edges, and is at
+least as long as the straight segment from ``x`` to where it crosses. So the Euclidean distance
+from ``x`` to the region's boundary edges (edges of only one region face) is a lower bound of
+that radius: it never overstates, and it is exact on flat regions.
+
+The aim point of a region is the point of it farthest from its boundary in that sense, searched
+over the region's face centroids and vertices: the point a robot should aim each finger at.
+The grasp's tolerance is the smallest over its fingers.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+from scipy.spatial import cKDTree
+
+_EXACT_CANDIDATES = 32  # candidates whose distance is computed exactly after the screen
+
+
+@dataclass(frozen=True)
+class AimPoints:
+    """Where to aim each finger, and how far it may miss.
+
+    Attributes
+    ----------
+    points : (k, 3) float, metres
+        Aim point of each region, on the analysed surface.
+    faces : (k,) int
+        A region face containing each aim point.
+    radii : (k,) float, metres
+        Distance from each aim point to its region's boundary (a lower bound of the geodesic
+        one); ``inf`` for a region without boundary.
+    """
+
+    points: np.ndarray
+    faces: np.ndarray
+    radii: np.ndarray
+
+    @property
+    def min_radius(self) -> float:
+        """Each finger may miss its aim point by up to this (metres)."""
+        return float(self.radii.min())
+
+    def to_dict(self) -> dict:
+        finite = [float(r) if np.isfinite(r) else None for r in self.radii]
+        low = self.min_radius
+        return {"radii_m": finite, "min_m": low if np.isfinite(low) else None}
 
 
 def _segment_distances(point, a, b) -> np.ndarray:
@@ -19,6 +58,25 @@ def _segment_distances(point, a, b) -> np.ndarray:
     ab = b - a
     t = np.clip(np.einsum("kd,kd->k", point - a, ab) / np.einsum("kd,kd->k", ab, ab), 0, 1)
     return np.linalg.norm(a + t[:, None] * ab - point, axis=1)
+
+
+def boundary_edges(surface, region) -> np.ndarray:
+    """Vertex pairs of the edges that only one face of ``region`` has, ``(b, 2) int``."""
+    mesh = surface.mesh
+    face_edges = np.asarray(mesh.faces_unique_edges)
+    ids, counts = np.unique(face_edges[np.asarray(region, dtype=np.int64)], return_counts=True)
+    return np.asarray(mesh.edges_unique)[ids[counts == 1]]
+
+
+def boundary_distance(surface, point, region) -> float:
+    """Euclidean distance from ``point`` to the boundary edges of ``region`` (``inf`` if none)."""
+    seg = boundary_edges(surface, region)
+    if seg.size == 0:
+        return np.inf
+    verts = np.asarray(surface.mesh.vertices)
+    return float(
+        _segment_distances(np.asarray(point, float), verts[seg[:, 0]], verts[seg[:, 1]]).min()
+    )
 
 
 def region_tolerances(surface, seed_faces, regions) -> np.ndarray:
@@ -37,17 +95,59 @@ def region_tolerances(surface, seed_faces, regions) -> np.ndarray:
     radii : (k,) float, metres
         ``inf`` for a region without boundary (the whole of a closed surface).
     """
-    mesh = surface.mesh
-    face_edges = np.asarray(mesh.faces_unique_edges)  # (n, 3) ids into edges_unique
-    edges = np.asarray(mesh.edges_unique)
-    verts = np.asarray(mesh.vertices)
-    out = np.empty(len(seed_faces))
-    for i, (seed, region) in enumerate(zip(seed_faces, regions, strict=True)):
-        ids, counts = np.unique(face_edges[np.asarray(region, dtype=np.int64)], return_counts=True)
-        boundary = ids[counts == 1]  # edges of only one region face
-        if boundary.size == 0:
-            out[i] = np.inf
-            continue
-        seg = edges[boundary]
-        out[i] = _segment_distances(surface.points[seed], verts[seg[:, 0]], verts[seg[:, 1]]).min()
-    return out
+    return np.array(
+        [
+            boundary_distance(surface, surface.points[seed], region)
+            for seed, region in zip(seed_faces, regions, strict=True)
+        ]
+    )
+
+
+def _aim_in_region(surface, region):
+    """(point, face, radius) of the region's candidate farthest from its boundary."""
+    region = np.asarray(region, dtype=np.int64)
+    verts = np.asarray(surface.mesh.vertices)
+    faces = np.asarray(surface.mesh.faces)[region]
+    seg = boundary_edges(surface, region)
+    if seg.size == 0:
+        return surface.points[region[0]], int(region[0]), np.inf
+    # candidates: the centroids, then the vertices, of the region's faces
+    cand = np.vstack([surface.points[region], verts[faces[:, 0]]])
+    owner = np.concatenate([region, region])
+    a, b = verts[seg[:, 0]], verts[seg[:, 1]]
+    # screen: distance to points spaced at most `step` along every boundary edge, less step / 2,
+    # is a lower bound of the distance to the edges; the best few are then measured exactly
+    lengths = np.linalg.norm(b - a, axis=1)
+    step = max(float(np.median(lengths)), 1e-12)
+    counts = np.maximum(1, np.ceil(lengths / step).astype(int))
+    t = np.concatenate([(np.arange(c) + 0.5) / c for c in counts])
+    rep = np.repeat(np.arange(len(seg)), counts)
+    samples = a[rep] + t[:, None] * (b - a)[rep]
+    spacing = (lengths / counts)[rep].max()
+    near, _ = cKDTree(samples).query(cand)
+    lower = near - spacing / 2
+    top = np.argsort(-lower)[:_EXACT_CANDIDATES]
+    exact = np.array([_segment_distances(cand[k], a, b).min() for k in top])
+    best = int(np.argmax(exact))
+    return cand[top[best]], int(owner[top[best]]), float(exact[best])
+
+
+def aim_points(surface, regions) -> AimPoints:
+    """Aim point of every region and the tolerance about it.
+
+    Parameters
+    ----------
+    surface : ContactSurface
+        The surface the regions index.
+    regions : sequence of sequences of int
+
+    Returns
+    -------
+    AimPoints
+    """
+    found = [_aim_in_region(surface, r) for r in regions]
+    return AimPoints(
+        points=np.array([f[0] for f in found], dtype=float).reshape(-1, 3),
+        faces=np.array([f[1] for f in found], dtype=np.int64),
+        radii=np.array([f[2] for f in found], dtype=float),
+    )

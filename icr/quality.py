@@ -222,7 +222,7 @@ def _inverse_or_identity(m, tolerances):
     return np.full((7, 7), np.inf) if inv is None else inv
 
 
-def face_quality(facets: HullFacets, vertex_wrenches) -> float:
+def face_quality(facets: HullFacets, vertex_wrenches, margins=None) -> float:
     """Quality guaranteed for any contact points on a grasp's faces (``coverage="face"``).
 
     By the zone argument of :mod:`icr.regions`, a grasp whose finger ``k`` touches anywhere on
@@ -237,8 +237,12 @@ def face_quality(facets: HullFacets, vertex_wrenches) -> float:
         Facets of the hull of the grasp's centroid wrenches.
     vertex_wrenches : (k, 3, 6) float
         Wrenches of each grasp face's three vertices with the face's normal.
+    margins : (k,) float, optional
+        Each face's margin (:attr:`icr.ContactSurface.margins`), subtracted from its terms.
     """
     reach = np.asarray(vertex_wrenches) @ facets.normals.T  # (k, 3, f)
+    if margins is not None:
+        reach = reach - np.asarray(margins, dtype=float)[:, None, None]
     # a finger on no facet (interior to a hull of more than seven) constrains nothing
     terms = (reach[k][:, inc].min() for k in range(len(reach)) if (inc := facets.incident(k)).size)
     return float(min(terms, default=np.inf))
@@ -255,6 +259,8 @@ def face_replacement_scores(
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     column_norms=None,
     min_quality=0.0,
+    vertex_margin=None,
+    cand_margin=None,
 ):
     """Face quality of the simplices obtained by replacing one vertex by each of many candidates.
 
@@ -284,6 +290,10 @@ def face_replacement_scores(
     min_quality : float
         Moves that leave the centroid quality at or below this get ``-inf``: while the face
         quality is negative, flattening the simplex would raise it towards zero.
+    vertex_margin : (m,) float, optional
+        Margin of the face each current vertex belongs to, subtracted from its terms.
+    cand_margin : (c,) float, optional
+        Margin of each candidate face.
 
     Returns
     -------
@@ -312,6 +322,8 @@ def face_replacement_scores(
         numc = cand_excess - r[:, :, None] * cand_excess[:, i, None, :]  # (c, 7, 3)
         numc[:, i, :] = np.inf  # the new face is finger i: facet i does not contain it
         numc *= inv_norm[:, :, None]
+        if cand_margin is not None:
+            numc -= cand_margin[:, None, None]
         centroid_q = (new_h * inv_norm).min(axis=1)
         ok &= centroid_q > min_quality
         if column_norms is not None:
@@ -327,6 +339,8 @@ def face_replacement_scores(
         num[:, i, :] = ev[i][None, :] / zi[live, None]
         num[:, rows[:, None] == owner[keep][None, :]] = np.inf  # facet j lacks finger j
         num *= inv_norm[live, :, None]
+        if vertex_margin is not None:
+            num -= vertex_margin[keep][None, None, :]
         worst = np.minimum(num.reshape(len(num), -1).min(axis=1), bound[live])
         out[live, col] = np.where(np.isfinite(worst), worst, -np.inf)
     return out

@@ -80,19 +80,30 @@ class Regions:
         )
 
 
-def _grow(seed: int, member: np.ndarray, indptr: np.ndarray, indices: np.ndarray):
-    """Breadth-first growth from ``seed`` over edge neighbours through ``member`` faces."""
-    region = [seed]
-    seen = {seed}
-    head = 0
-    while head < len(region):
-        f = region[head]
-        head += 1
-        for nb in indices[indptr[f] : indptr[f + 1]].tolist():
-            if nb not in seen and member[nb]:
-                seen.add(nb)
-                region.append(nb)
-    return tuple(region)
+def face_reach(surface: ContactSurface, normals) -> np.ndarray:
+    """Least reach of every face along each zone normal, ``(n, f) float``: the smallest
+    ``a . w`` over its three vertex wrenches, less the face's margin (0 on exact faces, the
+    fingertip surface's curvature bound otherwise), so that every point of the face, and every
+    real contact it stands for, reaches at least that far."""
+    reach = (surface.vertex_wrenches @ np.asarray(normals).T).min(axis=1)
+    if surface.margins is not None:
+        reach -= surface.face_margins[:, None]
+    return reach
+
+
+def grow_region(surface: ContactSurface, seed: int, member: np.ndarray) -> tuple[int, ...]:
+    """Faces reached from ``seed`` over edge neighbours through ``member`` faces, in
+    breadth-first order (the seed first)."""
+    from scipy.sparse.csgraph import breadth_first_order
+
+    keep = np.flatnonzero(member)
+    if keep.size <= 1:
+        return (int(seed),)
+    position = np.full(surface.n_faces, -1)
+    position[keep] = np.arange(keep.size)
+    sub = surface.neighbours[keep][:, keep]
+    order = breadth_first_order(sub, int(position[seed]), directed=False, return_predecessors=False)
+    return tuple(int(f) for f in keep[order])
 
 
 def compute_regions(
@@ -101,6 +112,7 @@ def compute_regions(
     *,
     alpha: float = 0.75,
     coverage: str = "centroid",
+    min_quality: float | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> Regions:
     """Independent contact regions around a force-closure grasp (Algorithm 3).
@@ -114,6 +126,9 @@ def compute_regions(
         Guaranteed fraction of the grasp's quality.
     coverage : {"centroid", "face"}
         What the guarantee covers: face centroids (the paper) or every point of every face.
+    min_quality : float, optional
+        The guaranteed quality ``Q_r`` itself, instead of ``alpha * Q`` (at most ``Q``): how
+        :func:`icr.widen_regions` keeps one required quality across grasps.
 
     Returns
     -------
@@ -142,8 +157,8 @@ def compute_regions(
     # centroid, or the least of its three vertices' (the whole face then lies beyond).
     if coverage == "centroid":
         reach = surface.wrenches @ facets.normals.T
-    else:
-        reach = (surface.vertex_wrenches @ facets.normals.T).min(axis=1)
+    else:  # the margin carries the curvature of a fingertip surface (ContactSurface.margins)
+        reach = face_reach(surface, facets.normals)
     incident = [facets.incident(i) for i in range(len(faces))]
     if coverage == "centroid":
         q = facets.quality
@@ -161,13 +176,21 @@ def compute_regions(
                 f"quality {q:.3g}; compute_icr and 'icr regions' optimise for it with "
                 "coverage='face'): use a finer mesh (subdivide it) or coverage='centroid'"
             )
-    q_r = float(alpha) * q
-    indptr, indices = surface.neighbours.indptr, surface.neighbours.indices
+    if min_quality is None:
+        q_r = float(alpha) * q
+    else:
+        check_range("min_quality", min_quality, low=0, low_open=True)
+        if min_quality > q * (1 + 1e-12):
+            raise RegionError(
+                f"min_quality {min_quality:.6g} is above the quality {q:.6g} that the grasp "
+                "guarantees; no region can carry it"
+            )
+        q_r = float(min(min_quality, q))
     regions = []
     for i, seed in enumerate(faces):
         member = np.all(reach[:, incident[i]] >= q_r, axis=1) & surface.valid
         member[seed] = True  # reach >= q >= q_r there; rounding of alpha * q must not drop it
-        regions.append(_grow(int(seed), member, indptr, indices))
+        regions.append(grow_region(surface, int(seed), member))
     zone_normals = [facets.normals[inc] for inc in incident]
     return Regions(
         faces=tuple(regions),

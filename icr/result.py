@@ -1,21 +1,25 @@
-"""The result of the whole pipeline and its JSON file (``"schema": "icr-result/1"``).
+"""The result of the whole pipeline and its JSON file (``"schema": "icr-result/2"``).
 
 The file holds everything needed to check a result from it and the mesh alone (DESIGN.md): the
 mesh's hash and face count, the reference point and torque length that define the wrenches, the
-grasps, ``Q_r`` and the regions as face indices.
+grasps, ``Q_r`` and the regions as face indices. When the regions index another surface than the
+mesh (a refinement of it, or the surface of fingertip centres), that surface is written beside
+the result (``surface``: path relative to the result file, sha256, kind, finger radius), with
+the margin of each region face. ``icr-result/1`` files (no ``surface``) still load.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 from .errors import ResultFileError
 from .grasp import Grasp
 
-SCHEMA = "icr-result/1"
+SCHEMA = "icr-result/2"
+SCHEMAS = ("icr-result/1", "icr-result/2")
 
 
 @dataclass(frozen=True)
@@ -59,8 +63,27 @@ class IcrResult:
         a fingertip of some radius can reach: ``{"reason": str, "allowed_faces": int, ...}``.
     tolerance : dict or None
         With ``coverage="face"``: ``{"radii_m": [...], "min_m": float}``, how far each finger
-        may miss its grasp point and stay in its region (:mod:`icr.positioning`; ``None`` stands
+        may miss its aim point and stay in its region (:mod:`icr.positioning`; ``None`` stands
         for unbounded).
+    surface : dict or None
+        The analysed surface when the regions index one other than the mesh:
+        ``{"path", "sha256", "kind", "finger_radius_m"}`` (path relative to the result file;
+        filled in by :meth:`icr.Pipeline.save`).
+    objective : str
+        ``"quality"`` (Algorithm 2's optimum grows the regions) or ``"tolerance"`` (the grasp
+        whose regions have the largest tolerance at the same ``Q_r``, :mod:`icr.widening`).
+    aim_points : tuple of 3-tuples or None
+        Where to aim each finger (metres, on the analysed surface), with face coverage.
+    optimal_grasp : Grasp or None
+        With ``objective="tolerance"``, Algorithm 2's optimum, whose quality defines ``Q_r``.
+    region_margins : tuple of tuple of float or None
+        The margin (:attr:`icr.ContactSurface.margins`) of each region face, parallel to
+        ``regions``, for surfaces whose faces carry one.
+    region_normal_bounds : tuple of tuple of float or None
+        Fingertips: the bound (radians) on the angle between each region face's normal and the
+        true contact normals it stands for, parallel to ``regions``.
+    contact_patches : tuple of tuple of int or None
+        With fingertips: the object faces each region's fingertip touches.
     """
 
     mesh: dict
@@ -82,14 +105,28 @@ class IcrResult:
     version: str = ""
     contact_filter: dict | None = None
     tolerance: dict | None = None
+    surface: dict | None = None
+    objective: str = "quality"
+    aim_points: tuple | None = None
+    optimal_grasp: Grasp | None = None
+    region_margins: tuple | None = None
+    contact_patches: tuple | None = None
+    region_normal_bounds: tuple | None = None
+    analysed: object | None = field(default=None, compare=False, repr=False)
 
     @property
     def quality(self) -> float:
-        """``Q``, the quality the regions are built on (``min_quality = alpha * Q``): the optimal
+        """``Q``, the quality that defines ``min_quality = alpha * Q``: Algorithm 2's optimal
         grasp's quality, or with ``coverage="face"`` its face quality."""
-        if self.coverage == "face" and self.grasp.face_quality is not None:
-            return self.grasp.face_quality
-        return self.grasp.quality
+        g = self.optimal_grasp or self.grasp
+        if self.coverage == "face" and g.face_quality is not None:
+            return g.face_quality
+        return g.quality
+
+    @property
+    def finger_radius(self) -> float:
+        """Radius of the fingertips the regions are for (0: point contacts)."""
+        return float((self.surface or {}).get("finger_radius_m") or 0.0)
 
     @property
     def improvement_factor(self) -> float:
@@ -109,7 +146,8 @@ class IcrResult:
 
     def to_dict(self) -> dict:
         """The JSON document of the result file."""
-        d = asdict(self)
+        d = asdict(replace(self, analysed=None))
+        del d["analysed"]
         d = {"schema": SCHEMA, **d}
         d["reference_point"] = list(self.reference_point)
         d["regions"] = [list(r) for r in self.regions]
@@ -117,9 +155,13 @@ class IcrResult:
             "faces": list(self.initial_grasp.faces),
             "quality": self.initial_grasp.quality,
         }
-        d["grasp"] = {"faces": list(self.grasp.faces), "quality": self.grasp.quality}
-        if self.grasp.face_quality is not None:
-            d["grasp"]["face_quality"] = self.grasp.face_quality
+        d["grasp"] = _grasp_dict(self.grasp)
+        d["optimal_grasp"] = None if self.optimal_grasp is None else _grasp_dict(self.optimal_grasp)
+        if self.aim_points is not None:
+            d["aim_points"] = [list(p) for p in self.aim_points]
+        for key in ("region_margins", "contact_patches", "region_normal_bounds"):
+            if getattr(self, key) is not None:
+                d[key] = [list(r) for r in getattr(self, key)]
         d["warnings"] = list(self.warnings)
         d["summary"] = {
             "improvement_factor": self.improvement_factor,
@@ -129,11 +171,37 @@ class IcrResult:
         return d
 
     def save(self, path) -> Path:
-        """Write the result file (JSON); returns its path."""
+        """Write the result file (JSON); returns its path.
+
+        When the regions index another surface than the mesh and it is at hand
+        (``analysed``, set by the pipeline), it is written beside as ``NAME.surface.obj`` and
+        named in the file with its sha256. Both are written to a temporary file and renamed.
+        """
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(json.dumps(self.to_dict(), indent=1) + "\n")
+        result = self
+        if self.analysed is not None and self.surface is not None:
+            obj = path.with_name(path.stem + ".surface.obj")
+            sha = self.analysed.save(obj)
+            result = replace(self, surface={**self.surface, "path": obj.name, "sha256": sha})
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(json.dumps(result.to_dict(), indent=1) + "\n")
+        tmp.replace(path)
         return path
+
+
+def _grasp_dict(g: Grasp) -> dict:
+    d = {"faces": list(g.faces), "quality": g.quality}
+    if g.face_quality is not None:
+        d["face_quality"] = g.face_quality
+    return d
+
+
+def _grasp(d) -> Grasp:
+    fq = d.get("face_quality")
+    return Grasp(
+        tuple(int(f) for f in d["faces"]), float(d["quality"]), None if fq is None else float(fq)
+    )
 
 
 _REQUIRED = (
@@ -170,7 +238,7 @@ def load_result(path) -> IcrResult:
         raise ResultFileError(
             f"{path} is not JSON ({exc}); give a file written by 'icr regions'"
         ) from None
-    if not isinstance(d, dict) or d.get("schema") != SCHEMA:
+    if not isinstance(d, dict) or d.get("schema") not in SCHEMAS:
         got = d.get("schema") if isinstance(d, dict) else type(d).__name__
         raise ResultFileError(f"{path} is not an {SCHEMA} result file (schema: {got!r})")
     missing = [k for k in _REQUIRED if k not in d]
@@ -190,13 +258,7 @@ def load_result(path) -> IcrResult:
                 tuple(int(f) for f in d["initial_grasp"]["faces"]),
                 float(d["initial_grasp"]["quality"]),
             ),
-            grasp=Grasp(
-                tuple(int(f) for f in d["grasp"]["faces"]),
-                float(d["grasp"]["quality"]),
-                None
-                if d["grasp"].get("face_quality") is None
-                else float(d["grasp"]["face_quality"]),
-            ),
+            grasp=_grasp(d["grasp"]),
             min_quality=float(d["min_quality"]),
             regions=tuple(tuple(int(f) for f in r) for r in d["regions"]),
             history={k: list(v) for k, v in d["history"].items()},
@@ -206,6 +268,21 @@ def load_result(path) -> IcrResult:
             version=str(d.get("version", "")),
             contact_filter=d.get("contact_filter"),
             tolerance=d.get("tolerance"),
+            surface=d.get("surface"),
+            objective=str(d.get("objective", "quality")),
+            aim_points=None
+            if d.get("aim_points") is None
+            else tuple(tuple(float(x) for x in p) for p in d["aim_points"]),
+            optimal_grasp=None if d.get("optimal_grasp") is None else _grasp(d["optimal_grasp"]),
+            region_margins=None
+            if d.get("region_margins") is None
+            else tuple(tuple(float(x) for x in r) for r in d["region_margins"]),
+            contact_patches=None
+            if d.get("contact_patches") is None
+            else tuple(tuple(int(x) for x in r) for r in d["contact_patches"]),
+            region_normal_bounds=None
+            if d.get("region_normal_bounds") is None
+            else tuple(tuple(float(x) for x in r) for r in d["region_normal_bounds"]),
         )
     except (TypeError, KeyError, ValueError) as exc:
         raise ResultFileError(f"{path} has a malformed field ({exc})") from None

@@ -52,6 +52,26 @@ class ContactSurface:
         Whether inside, outside and the centre of mass are exact.
     warnings : tuple of str
         What was estimated or repaired while loading.
+    kind : {"mesh", "refined", "fingertip"}
+        What the faces are: the input mesh's, a subdivision of them (:meth:`refined`), or the
+        surface of fingertip centres (:meth:`with_fingertips`).
+    finger_radius : float, metres
+        Radius of the spherical fingertips the surface is for; 0 for point contacts.
+    margins : (n,) float or None
+        Scaled-wrench margin of each face under ``coverage="face"``: every true contact that a
+        point of face ``f`` stands for has a wrench within ``margins[f]`` (along any unit
+        direction) of the flat face's wrench there, so a zone test made ``margins[f]`` stricter
+        holds for the real contact (:meth:`with_fingertips` derives it). None: exact faces.
+    source_faces : (n,) int or None
+        Input-mesh face of each face: the face it subdivides (``"refined"``) or the object face
+        the fingertip touches from its centroid (``"fingertip"``). None for ``"mesh"``.
+    base : ContactSurface or None
+        The input mesh's surface, when ``mesh`` is another surface; None: ``mesh`` is it.
+    normal_bounds : (n,) float or None, radians
+        Bound on the angle between each face's normal and the true contact normals it stands
+        for (fingertip surfaces); None: exact.
+    fingertip : icr.fingertip.FingertipSurface or None
+        The fingertip-centre geometry behind a ``"fingertip"`` surface (contacts, bounds).
     """
 
     mesh: trimesh.Trimesh
@@ -66,6 +86,38 @@ class ContactSurface:
     adjacency: np.ndarray
     watertight: bool
     warnings: tuple[str, ...] = field(default=())
+    kind: str = "mesh"
+    finger_radius: float = 0.0
+    margins: np.ndarray | None = None
+    source_faces: np.ndarray | None = None
+    base: ContactSurface | None = None
+    normal_bounds: np.ndarray | None = None
+    fingertip: object | None = None
+
+    @property
+    def solid(self) -> trimesh.Trimesh:
+        """The object's own mesh (the fingertips touch it; physics holds it)."""
+        return self.mesh if self.base is None else self.base.mesh
+
+    @property
+    def physical(self) -> ContactSurface:
+        """The surface the fingers touch in physics: the object's own for a fingertip surface,
+        this one otherwise (a refined mesh is the same solid)."""
+        return self.base if self.kind == "fingertip" else self
+
+    @cached_property
+    def face_margins(self) -> np.ndarray:
+        """:attr:`margins`, zeros for exact faces, ``(n,) float``."""
+        if self.margins is None:
+            return np.zeros(self.n_faces)
+        return np.asarray(self.margins, dtype=float)
+
+    def fingertip_normal_bound(self, faces) -> np.ndarray:
+        """:attr:`normal_bounds` of the given faces (radians), zeros for exact faces."""
+        faces = np.asarray(faces, dtype=np.int64)
+        if self.normal_bounds is None:
+            return np.zeros(faces.shape)
+        return np.asarray(self.normal_bounds, dtype=float)[faces]
 
     @property
     def n_faces(self) -> int:
@@ -152,6 +204,144 @@ class ContactSurface:
         return contact_wrenches(
             points, self.normals[faces], self.reference_point, self.torque_length
         )
+
+    def refined(self, max_edge: float, tolerances: Tolerances = DEFAULT_TOLERANCES):
+        """The same object with every face subdivided until no edge is longer than ``max_edge``.
+
+        A subdivided face keeps its plane and normal, so the contact wrenches of every point are
+        unchanged; only the pieces that regions are made of get smaller (``coverage="face"``
+        then never refuses a mesh because its faces are large). ``source_faces`` records the
+        input face of each new face.
+
+        Raises
+        ------
+        ParameterError
+            ``max_edge`` not positive, or the surface is not the input mesh.
+        """
+        from trimesh.remesh import subdivide_to_size
+
+        check_range("max_edge", max_edge, low=0, low_open=True)
+        if self.kind != "mesh":
+            raise ParameterError(f"only an input mesh can be refined; this surface is {self.kind}")
+        verts, faces, index = subdivide_to_size(
+            self.mesh.vertices, self.mesh.faces, float(max_edge), max_iter=16, return_index=True
+        )
+        mesh = trimesh.Trimesh(verts, faces, process=False)
+        mesh.merge_vertices()  # neighbours across the old edges share vertices again
+        return _analysed(
+            self,
+            mesh,
+            normals=self.normals[index],
+            valid=self.valid[index],
+            kind="refined",
+            source_faces=np.asarray(index, dtype=np.int64),
+            base=self,
+        )
+
+    def with_fingertips(self, finger_radius: float, *, spacing: float | None = None):
+        """The surface of fingertip centres for spheres of ``finger_radius`` on this object.
+
+        A sphere of radius ``r`` touching the object at ``p`` with inward normal ``n`` has its
+        centre at ``x = p - r n`` and the torque of its force is ``(p - c) x n = (x - c) x n``:
+        a point contact at ``x`` on the surface of centres :math:`S_r` is the sphere's contact
+        exactly (:mod:`icr.fingertip` builds it). Reference point and torque length stay the
+        object's.
+
+        The analysed faces are flat while :math:`S_r` is curved; each face ``f`` carries bounds
+        ``theta_f`` on the angle between its normal and the true contact normals it stands for
+        and ``delta_f`` on its distance to :math:`S_r`. For a unit zone normal
+        ``a = (a_F, a_T)``, ``a . w(x, n) = n . v(x)`` with ``v(x) = a_F + a_T x (x - c) /
+        lambda``; for a true centre ``x = x0 + e`` (``x0`` on the face, ``|e| <= delta_f``) and
+        normal ``n`` within ``theta_f`` of the face normal ``n0``:
+
+            a . w(x, n) >= a . w(x0, n0) - |n - n0| |v(x0)| - delta_f / lambda
+                        >= a . w(x0, n0) - 2 sin(theta_f / 2) sqrt(1 + rho_f^2 / lambda^2)
+                           - delta_f / lambda,
+
+        using ``|v| <= |a_F| + |a_T| |x0 - c| / lambda <= sqrt(1 + |x0 - c|^2 / lambda^2)``
+        (Cauchy-Schwarz, ``|a| = 1``) and ``rho_f`` the largest distance from ``c`` to the
+        face's vertices. That last line minus ``a . w(x0, n0)`` is ``margins[f]``: a face passes
+        the zone test of ``coverage="face"`` only with its vertex wrenches ``margins[f]``
+        inside the zone, and then every real sphere it stands for is in the zone.
+
+        Raises
+        ------
+        ParameterError
+            ``finger_radius`` out of range, or the surface is not the input mesh.
+        """
+        from .fingertip import fingertip_surface
+
+        if self.kind != "mesh":
+            raise ParameterError(f"fingertips need the input mesh; this surface is {self.kind}")
+        tips = fingertip_surface(self.mesh, finger_radius, spacing=spacing)
+        mesh = tips.to_trimesh()
+        normals = -np.asarray(mesh.face_normals, dtype=float)
+        valid = np.asarray(tips.usable, dtype=bool).copy()
+        normals[~valid] = 0.0
+        corners = mesh.vertices[mesh.faces]
+        rho = np.linalg.norm(corners - self.reference_point, axis=2).max(axis=1)
+        rho = rho + tips.offset_bound
+        lam = self.torque_length
+        margins = (
+            2 * np.sin(np.minimum(tips.normal_bound, np.pi) / 2) * np.sqrt(1 + (rho / lam) ** 2)
+            + tips.offset_bound / lam
+        )
+        return _analysed(
+            self,
+            mesh,
+            normals=normals,
+            valid=valid,
+            kind="fingertip",
+            source_faces=np.asarray(tips.contact_faces, dtype=np.int64),
+            finger_radius=float(tips.finger_radius),
+            margins=margins,
+            base=self,
+            fingertip=tips,
+            normal_bounds=np.asarray(tips.normal_bound, dtype=float),
+        )
+
+    def save(self, path) -> str:
+        """Write the analysed faces as a Wavefront OBJ, faces in order, outward winding (the
+        inward contact normals are the negated face normals); returns the file's sha256.
+
+        Only for surfaces other than the input mesh, which is already a file.
+        """
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        faces = np.asarray(self.mesh.faces)
+        # wind every face so that its geometric normal is the outward one
+        flip = np.einsum("ij,ij->i", np.asarray(self.mesh.face_normals), -self.normals) < 0
+        faces = np.where(flip[:, None], faces[:, ::-1], faces)
+        lines = [f"# icr analysed surface: {self.kind}, finger radius {self.finger_radius!r} m"]
+        lines += [f"v {x!r} {y!r} {z!r}" for x, y, z in np.asarray(self.mesh.vertices).tolist()]
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in faces.tolist()]
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text("\n".join(lines) + "\n")
+        tmp.replace(path)
+        return _file_sha256(path)
+
+
+def _analysed(origin: ContactSurface, mesh, *, normals, valid, **fields) -> ContactSurface:
+    """A contact surface on other faces than ``origin``'s, with ``origin``'s reference point,
+    torque length and notes."""
+    points = np.asarray(mesh.triangles_center, dtype=float)
+    normals = np.asarray(normals, dtype=float).copy()
+    normals[~valid] = 0.0
+    return ContactSurface(
+        mesh=mesh,
+        path=origin.path,
+        sha256=origin.sha256,
+        points=points,
+        normals=normals,
+        valid=np.asarray(valid, dtype=bool),
+        reference_point=origin.reference_point,
+        torque_length=origin.torque_length,
+        wrenches=contact_wrenches(points, normals, origin.reference_point, origin.torque_length),
+        adjacency=np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2),
+        watertight=origin.watertight,
+        warnings=origin.warnings,
+        **fields,
+    )
 
 
 def _file_sha256(path: Path) -> str:
@@ -343,4 +533,76 @@ def load_surface(
         adjacency=np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2),
         watertight=watertight,
         warnings=tuple(notes),
+    )
+
+
+def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurface:
+    """The surface a result's regions index, rebuilt from its files and checked by hash.
+
+    Parameters
+    ----------
+    result : IcrResult
+    result_path : str or Path, optional
+        The result file; the analysed surface's path in it is relative to it.
+    mesh : str, Path or trimesh.Trimesh, optional
+        The object's mesh, if not at the path the result names.
+
+    Raises
+    ------
+    ResultFileError
+        A file is missing or is not the one the result was made with (face count, sha256).
+    """
+    from .errors import ResultFileError
+
+    if getattr(result, "analysed", None) is not None:
+        return result.analysed
+    source = mesh if mesh is not None else result.mesh.get("path")
+    if source is None:
+        raise ResultFileError("the result names no mesh file; pass the mesh explicitly")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        base = load_surface(source, torque_length=result.torque_length)
+    if base.n_faces != result.mesh.get("n_faces"):
+        raise ResultFileError(
+            f"the mesh {source} has {base.n_faces} faces, the result was made on "
+            f"{result.mesh.get('n_faces')}: not the same mesh"
+        )
+    sha = result.mesh.get("sha256")
+    if sha and base.sha256 and sha != base.sha256:
+        raise ResultFileError(f"the mesh {source} differs from the one of the result (sha256)")
+    info = result.surface
+    if not info:
+        return base
+    if not info.get("path"):
+        raise ResultFileError("the result's analysed surface was never written (save the result)")
+    folder = Path(result_path).parent if result_path is not None else Path(".")
+    obj = folder / info["path"]
+    if not obj.is_file():
+        raise ResultFileError(
+            f"the analysed surface {obj} named by the result is missing; keep it beside the result"
+        )
+    if info.get("sha256") and _file_sha256(obj) != info["sha256"]:
+        raise ResultFileError(f"the analysed surface {obj} differs from the result's (sha256)")
+    analysed = trimesh.load(obj, force="mesh", process=False)
+    normals = -np.asarray(analysed.face_normals, dtype=float)
+    valid = analysed.area_faces > DEFAULT_TOLERANCES.degenerate_area * analysed.area_faces.mean()
+    margins = bounds = None
+    if result.region_margins is not None:
+        margins = np.zeros(len(analysed.faces))
+        for region, m in zip(result.regions, result.region_margins, strict=True):
+            margins[list(region)] = m
+    if result.region_normal_bounds is not None:
+        bounds = np.zeros(len(analysed.faces))
+        for region, b in zip(result.regions, result.region_normal_bounds, strict=True):
+            bounds[list(region)] = b
+    return _analysed(
+        base,
+        analysed,
+        normals=normals,
+        valid=valid,
+        kind=str(info.get("kind", "refined")),
+        finger_radius=float(info.get("finger_radius_m") or 0.0),
+        margins=margins,
+        base=base,
+        normal_bounds=bounds,
     )

@@ -1,4 +1,9 @@
-"""Grasps drawn from an ICR result, and negative controls, with their exact analytic quality."""
+"""Grasps drawn from an ICR result, and negative controls, with their exact analytic quality.
+
+On a surface of fingertip centres (``kind == "fingertip"``) the samples are sphere centres on the
+region faces; coal then finds where each sphere touches the object (the nearest point of the
+mesh) and the true contact normal there, and those contacts are what physics tests.
+"""
 
 from __future__ import annotations
 
@@ -26,6 +31,10 @@ class SampledGrasp:
         Inward unit normals.
     quality : float
         Analytic quality of the wrenches of exactly these points (0: not force closure).
+    centres : (k, 3) float or None, m
+        With fingertips: the sampled sphere centres on the analysed surface.
+    tip_faces : (k,) int or None
+        With fingertips: the analysed face of each centre.
     """
 
     kind: str
@@ -33,6 +42,8 @@ class SampledGrasp:
     points: np.ndarray
     normals: np.ndarray
     quality: float
+    centres: np.ndarray | None = None
+    tip_faces: np.ndarray | None = None
 
 
 def _points_on_faces(surface, faces, rng) -> np.ndarray:
@@ -50,13 +61,47 @@ def _grasp(surface, kind, faces, points) -> SampledGrasp:
     return SampledGrasp(kind, faces, np.asarray(points, float), surface.normals[faces].copy(), q)
 
 
-def sample_region_grasps(surface, result, n: int, rng=None) -> list[SampledGrasp]:
+def fingertip_grasp(proximity, surface, kind, tip_faces, centres) -> SampledGrasp:
+    """The contacts of spheres centred at ``centres`` (on ``surface``'s faces ``tip_faces``):
+    the nearest object points (coal) and the inward normals towards them."""
+    points, normals, faces = [], [], []
+    for x in np.asarray(centres, dtype=float):
+        _, near, _, tri = proximity.sphere_distance(x, 1e-9)
+        gap = near - x
+        points.append(near)
+        normals.append(gap / np.linalg.norm(gap))
+        faces.append(tri)
+    points, normals = np.array(points), np.array(normals)
+    w = icr.contact_wrenches(points, normals, surface.reference_point, surface.torque_length)
+    return SampledGrasp(
+        kind,
+        np.array(faces, dtype=np.int64),
+        points,
+        normals,
+        icr.grasp_quality(w),
+        np.asarray(centres, dtype=float),
+        np.asarray(tip_faces, dtype=np.int64),
+    )
+
+
+def sample_region_grasps(surface, result, n: int, rng=None, proximity=None) -> list[SampledGrasp]:
     """Grasps with one contact per region of ``result``.
 
     With ``coverage="face"`` each contact is uniform by area on its region's faces (every such
     point carries the guarantee); with ``"centroid"`` it is a face centroid, faces drawn by area.
+    On a fingertip surface the samples are sphere centres, turned into contacts with
+    ``proximity`` (:func:`fingertip_grasp`).
     """
     gen = as_rng(rng)
+    if surface.kind == "fingertip":
+        regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
+        area = surface.mesh.area_faces
+        out = []
+        for _ in range(n):
+            faces = np.array([gen.choice(r, p=area[r] / area[r].sum()) for r in regions])
+            centres = _points_on_faces(surface, faces, gen)
+            out.append(fingertip_grasp(proximity, surface, "icr", faces, centres))
+        return out
     regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
     area = surface.mesh.area_faces
     out = []
@@ -71,9 +116,12 @@ def sample_region_grasps(surface, result, n: int, rng=None) -> list[SampledGrasp
 
 
 def sample_controls(
-    surface, n: int, n_fingers: int = 7, rng=None, max_attempts: int = 1000
+    surface, n: int, n_fingers: int = 7, rng=None, max_attempts: int = 1000, proximity=None
 ) -> list[SampledGrasp]:
     """Random grasps over the whole surface (uniform by area) that are not force closure.
+
+    On a fingertip surface they are sphere centres anywhere on it (every one reachable), turned
+    into contacts with ``proximity``.
 
     Raises
     ------
@@ -87,7 +135,11 @@ def sample_controls(
     for _ in range(n):
         for _ in range(max_attempts):
             faces = gen.choice(cand, size=n_fingers, replace=False, p=p)
-            g = _grasp(surface, "control", faces, _points_on_faces(surface, faces, gen))
+            pts = _points_on_faces(surface, faces, gen)
+            if surface.kind == "fingertip":
+                g = fingertip_grasp(proximity, surface, "control", faces, pts)
+            else:
+                g = _grasp(surface, "control", faces, pts)
             if g.quality == 0.0:
                 out.append(g)
                 break

@@ -94,6 +94,32 @@ def _rotate(q, v):
     return v + w * t + np.cross(u, t)
 
 
+def initial_contact_normals(scene: Scene, n_fingers: int) -> np.ndarray:
+    """MuJoCo's contact normal of each finger at the start (pointing into the object),
+    ``(k, 3)``; the deepest contact of a finger when it has several, NaN when it has none."""
+    model = scene.model
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    obj = model.body("object").id
+    out = np.full((n_fingers, 3), np.nan)
+    depth = np.full(n_fingers, np.inf)
+    for k in range(data.ncon):
+        c = data.contact[k]
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or "" for g in c.geom]
+        finger = [n for n in names if n.startswith("finger")]
+        if not finger:
+            continue
+        i = int(finger[0][len("finger") :])
+        normal = np.array(c.frame[:3])  # from geom1 to geom2
+        if model.geom_bodyid[c.geom[1]] == obj:  # geom2 is the object: already inward
+            inward = normal
+        else:
+            inward = -normal
+        if c.dist < depth[i]:
+            depth[i], out[i] = c.dist, inward
+    return out
+
+
 def contact_dims(model, data) -> int:
     """Largest ``dim`` among the active contacts (0 when there are none)."""
     return int(max((data.contact[k].dim for k in range(data.ncon)), default=0))

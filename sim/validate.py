@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import json
 import time
-import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import mujoco
@@ -24,7 +23,13 @@ from .config import DEFAULT_CONFIG, SimConfig
 from .placement import ObjectProximity, reachable_faces
 from .sampling import SampledGrasp, sample_controls, sample_region_grasps
 from .scene import build_scene, resolve_config
-from .trials import TrialResult, direction_set, run_trials, weakest_direction
+from .trials import (
+    TrialResult,
+    direction_set,
+    initial_contact_normals,
+    run_trials,
+    weakest_direction,
+)
 
 SCHEMA = "icr-validation/1"
 
@@ -39,6 +44,7 @@ class GraspOutcome:
     balance_residual: float | None = None
     trials: tuple[TrialResult, ...] = ()
     weakest_direction: tuple[float, ...] = ()
+    normal_excess_deg: float | None = None
 
     @property
     def placed(self) -> bool:
@@ -61,6 +67,12 @@ class GraspOutcome:
             "preload_N": list(self.preload),
             "balance_residual": self.balance_residual,
             "weakest_direction": list(self.weakest_direction),
+            "normal_excess_deg": self.normal_excess_deg,
+            **(
+                {"centres": g.centres.tolist(), "tip_faces": g.tip_faces.tolist()}
+                if g.centres is not None
+                else {}
+            ),
             "held": self.held if self.placed else None,
             "trials": [asdict(t) for t in self.trials],
         }
@@ -98,11 +110,24 @@ class ValidationReport:
     def n_trials(self) -> int:
         return sum(len(o.trials) for o in self.outcomes)
 
+    @property
+    def max_normal_excess_deg(self) -> float | None:
+        """Largest angle (degrees) by which a MuJoCo contact normal of a placed ICR grasp, at the
+        start of its trials, lay outside the normal bound of the analysed face it was sampled on
+        (zero or negative: inside; None: not measured)."""
+        vals = [
+            o.normal_excess_deg
+            for o in self.outcomes
+            if o.placed and o.grasp.kind == "icr" and o.normal_excess_deg is not None
+        ]
+        return max(vals) if vals else None
+
     def summary(self) -> dict:
         return {
             "icr": self.counts("icr"),
             "control": self.counts("control"),
             "max_contact_dim": self.max_contact_dim,
+            "max_normal_excess_deg": self.max_normal_excess_deg,
             "trials": self.n_trials,
             "wall_time_s": self.seconds,
             "trials_per_second": self.n_trials / self.seconds if self.seconds > 0 else 0.0,
@@ -129,23 +154,10 @@ class ValidationReport:
         return path
 
 
-def surface_for_result(result: icr.IcrResult, mesh=None) -> icr.ContactSurface:
-    """The contact surface a result was computed on, from its mesh file (checked by hash)."""
-    source = mesh if mesh is not None else result.mesh.get("path")
-    if source is None:
-        raise icr.ResultFileError("the result names no mesh file; pass the mesh explicitly")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        surface = icr.load_surface(source, torque_length=result.torque_length)
-    if surface.n_faces != result.mesh.get("n_faces"):
-        raise icr.ResultFileError(
-            f"the mesh {source} has {surface.n_faces} faces, the result was made on "
-            f"{result.mesh.get('n_faces')}: not the same mesh"
-        )
-    sha = result.mesh.get("sha256")
-    if sha and surface.sha256 and sha != surface.sha256:
-        raise icr.ResultFileError(f"the mesh {source} differs from the one of the result (sha256)")
-    return surface
+def surface_for_result(result: icr.IcrResult, mesh=None, result_path=None) -> icr.ContactSurface:
+    """The surface a result's regions index, from its files (checked by hash):
+    :func:`icr.load_analysed_surface`."""
+    return icr.load_analysed_surface(result, result_path, mesh=mesh)
 
 
 def _versions() -> dict:
@@ -192,7 +204,7 @@ def simulate_grasps(
     """
     job = (surface, config, directions, magnitude, n_threads)
     if n_workers == 1:
-        proximity = proximity or ObjectProximity(surface.mesh)
+        proximity = proximity or ObjectProximity(surface.physical.mesh)
         results = []
         for g in grasps:
             results.append(_test_grasp(g, proximity, *job))
@@ -223,9 +235,18 @@ def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads)
     placement = proximity.place(g.points, g.normals, config.finger_radius)
     if not placement.ok:
         return GraspOutcome(g, placement.reason), 0
-    scene = build_scene(surface, g.points, g.normals, placement.centres, g.faces, config)
+    scene = build_scene(surface.physical, g.points, g.normals, placement.centres, g.faces, config)
     datas = [mujoco.MjData(scene.model) for _ in range(n_threads)]
-    weakest = weakest_direction(surface.wrenches_at(g.points, g.faces))
+    weakest = weakest_direction(
+        icr.contact_wrenches(g.points, g.normals, surface.reference_point, surface.torque_length)
+    )
+    excess = None
+    if g.tip_faces is not None:  # MuJoCo's contact normals against the analysed bound
+        bound = np.degrees(surface.fingertip_normal_bound(g.tip_faces))
+        seen = initial_contact_normals(scene, len(g.faces))
+        ref = surface.normals[g.tip_faces]
+        angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", seen, ref), -1, 1)))
+        excess = float(np.max(angle - bound))
     own = np.vstack([directions, weakest])
     trials, dim = run_trials(scene, own, magnitude, surface.torque_length, config, datas)
     outcome = GraspOutcome(
@@ -235,6 +256,7 @@ def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads)
         scene.balance_residual,
         tuple(trials),
         tuple(float(x) for x in weakest),
+        excess,
     )
     return outcome, dim
 
@@ -244,7 +266,7 @@ _WORKER = {}
 
 def _worker_init(job):
     _WORKER["job"] = job
-    _WORKER["proximity"] = ObjectProximity(job[0].mesh)  # coal's BVH is rebuilt per process
+    _WORKER["proximity"] = ObjectProximity(job[0].physical.mesh)  # coal's BVH is rebuilt per process
 
 
 def _worker_run(grasps):
@@ -318,18 +340,31 @@ def validate(
     icr.errors.check_range("n_threads", n_threads, low=1, high=64)
     icr.errors.check_range("n_workers", n_workers, low=1, high=64)
     if surface is None:
-        surface = surface_for_result(result)
-    config = resolve_config(config, surface, result.min_quality)
+        surface = surface_for_result(result, result_path=result_path)
+    solid = surface.physical
+    if surface.kind == "fingertip":  # the regions are for one fingertip size: test that one
+        r = surface.finger_radius
+        if config.finger_radius is not None and not np.isclose(config.finger_radius, r):
+            raise icr.ParameterError(
+                f"the result's regions are for fingertips of radius {r:.4g} m; "
+                f"finger_radius={config.finger_radius:.4g} cannot test them (leave it unset)"
+            )
+        config = replace(config, finger_radius=r)
+    config = resolve_config(config, solid, result.min_quality)
     rng = as_rng(seed)
     directions = direction_set(config.n_directions, rng)
     magnitude = config.beta * result.min_quality * config.grip_force
-    proximity = ObjectProximity(surface.mesh)
+    proximity = ObjectProximity(solid.mesh)
 
-    grasps = sample_region_grasps(surface, result, n_samples, rng)
-    if n_controls:
-        reach = _reachable(result, surface, proximity, config)
+    grasps = sample_region_grasps(surface, result, n_samples, rng, proximity)
+    if n_controls and surface.kind == "fingertip":  # every centre is reachable
         grasps += sample_controls(
-            surface.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
+            surface, n_controls, n_fingers=result.n_fingers, rng=rng, proximity=proximity
+        )
+    elif n_controls:
+        reach = _reachable(result, solid, proximity, config)
+        grasps += sample_controls(
+            solid.restricted(reach), n_controls, n_fingers=result.n_fingers, rng=rng
         )
     outcomes, max_dim = simulate_grasps(
         surface,

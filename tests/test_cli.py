@@ -43,7 +43,7 @@ def test_regions_writes_result_and_pictures(tmp_path, capsys):
     for word in ("phase 1", "phase 2", "phase 3", "improvement x", "Q_r =", "guaranteed grasps"):
         assert word in stdout
     d = json.loads(out.read_text())
-    assert d["schema"] == "icr-result/1" and d["alpha"] == 0.5 and d["seed"] == 2
+    assert d["schema"] == "icr-result/2" and d["alpha"] == 0.5 and d["seed"] == 2
     for name in ("box.png", "box_convergence.png", "box_quality.png"):
         png = tmp_path / "pics" / name
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -217,7 +217,7 @@ def test_validate_bad_inputs(tmp_path, capsys):
     bad = tmp_path / "bad.json"
     bad.write_text("[]")
     code, _, err = _run(["validate", bad], capsys)
-    assert code == 2 and "icr-result/1" in err
+    assert code == 2 and "icr-result/2" in err
     result = tmp_path / "r.json"
     _run(["regions", MODELS / "box.obj", "--out", result], capsys)
     code, _, err = _run(["validate", result, "--grip-force", "-1"], capsys)

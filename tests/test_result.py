@@ -1,9 +1,10 @@
-"""The icr-result/1 file: round trip, and a check of it from the file and the mesh alone."""
+"""The icr-result/2 file: round trip, and a check of it from the file and the mesh alone."""
 
 from __future__ import annotations
 
 import hashlib
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -23,13 +24,16 @@ def saved(tmp_path_factory):
 
 def test_round_trip(saved):
     result, path = saved
-    assert icr.load_result(path) == result
+    loaded = icr.load_result(path)
+    # saving names the analysed surface's file and hash; all else comes back as it was
+    assert loaded.surface["path"] == "box.surface.obj" and len(loaded.surface["sha256"]) == 64
+    assert loaded == replace(result, surface=loaded.surface)
 
 
 def test_contract_fields(saved):
     _, path = saved
     d = json.loads(path.read_text())
-    assert d["schema"] == "icr-result/1"
+    assert d["schema"] == "icr-result/2"
     for key in (
         "mesh",
         "reference_point",
@@ -47,6 +51,7 @@ def test_contract_fields(saved):
     ):
         assert key in d
     assert d["mesh"]["n_faces"] == 3422
+    assert d["objective"] == "quality" and len(d["aim_points"]) == 7
     assert d["mesh"]["sha256"] == hashlib.sha256((MODELS / "box.obj").read_bytes()).hexdigest()
     assert set(d["timings_s"]) == {"fc_search", "optimization", "regions"}
     # face coverage: the second phase of Algorithm 2 maximises the face quality
@@ -58,7 +63,12 @@ def test_checkable_without_the_library(saved):
     """Rebuild the wrenches from the file and the mesh with trimesh and qhull only."""
     _, path = saved
     d = json.loads(path.read_text())
-    mesh = trimesh.load(MODELS / "box.obj", force="mesh")
+    # the regions index the surface named in the file (here the box refined for face coverage)
+    assert d["surface"]["kind"] == "refined"
+    analysed = path.parent / d["surface"]["path"]
+    assert hashlib.sha256(analysed.read_bytes()).hexdigest() == d["surface"]["sha256"]
+    mesh = trimesh.load(analysed, force="mesh")
+    assert len(mesh.faces) == d["surface"]["n_faces"]
     c = np.array(d["reference_point"])
     lam = d["torque_length"]
 
@@ -89,7 +99,7 @@ def test_bad_result_files(tmp_path):
     with pytest.raises(icr.ResultFileError, match="not JSON"):
         icr.load_result(bad)
     bad.write_text(json.dumps({"schema": "other/2"}))
-    with pytest.raises(icr.ResultFileError, match="icr-result/1"):
+    with pytest.raises(icr.ResultFileError, match="icr-result/2"):
         icr.load_result(bad)
     bad.write_text(json.dumps({"schema": "icr-result/1", "mesh": {}}))
     with pytest.raises(icr.ResultFileError, match="lacks the fields"):

@@ -176,12 +176,13 @@ def test_overlapping_fingers_are_refused(box_surface):
     assert config.finger_radius < r
 
 
-def test_validation_repeats_for_a_seed_in_one_or_two_processes(box_surface):
+def test_validation_repeats_for_a_seed_in_one_or_two_processes():
+    # the regions index the box refined for face coverage, which the result carries
     result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, coverage="face", seed=1)
+    assert result.surface["kind"] == "refined"
     runs = [
         sim.validate(
             result,
-            surface=box_surface,
             config=FAST,
             n_samples=2,
             n_controls=2,

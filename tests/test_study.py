@@ -22,7 +22,7 @@ def test_projection_onto_a_box_side(box_surface):
 
 
 def test_fingers_within_the_tolerance_keep_the_guarantee(box_surface):
-    result = icr.compute_icr(box_surface.mesh, alpha=0.5, coverage="face", seed=2)
+    result = icr.compute_icr(box_surface.mesh, alpha=0.5, coverage="face", seed=2, max_edge=None)
     prox = sim.ObjectProximity(box_surface.mesh)
     faces = np.array(result.grasp.faces)
     tol = result.tolerance["min_m"]
