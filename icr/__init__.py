@@ -19,7 +19,7 @@ from .errors import (
 from .grasp import Grasp
 from .numerics import Tolerances
 from .optimize import OptimizationResult, optimize_grasp
-from .pipeline import Pipeline, compute_icr, prepare_surface, run_pipeline
+from .pipeline import Pipeline, analyse, compute_icr, prepare_surface, run_pipeline
 from .positioning import AimPoints, aim_points
 from .quality import face_quality, grasp_quality, hull_facets, is_force_closure
 from .regions import Regions, compute_regions
@@ -54,6 +54,7 @@ __all__ = [
     "WideningResult",
     "__version__",
     "aim_points",
+    "analyse",
     "assess_symmetry",
     "compute_icr",
     "compute_regions",

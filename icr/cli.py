@@ -37,7 +37,31 @@ def _tolerance_line(r) -> str:
     m = r.tolerance["min_m"]
     if m is None:
         return "tolerance   unbounded: every region covers its whole surface"
-    return f"tolerance   each finger may miss its point by up to {m * 1e3:.3g} mm"
+    tip = (
+        f" with fingertips of radius {r.finger_radius * 1e3:.3g} mm"
+        if r.finger_radius > 0
+        else " (point contacts)"
+    )
+    lines = [
+        f"tolerance   aim at these points; each finger may miss by up to {m * 1e3:.3g} mm{tip}"
+    ]
+    radii = r.tolerance["radii_m"]
+    for i, (p, rad) in enumerate(zip(r.aim_points or (), radii, strict=False)):
+        far = "unbounded" if rad is None else f"{rad * 1e3:.3g} mm"
+        xyz = ", ".join(f"{x * 1e3:.1f}" for x in p)
+        lines.append(f"  finger {i}  aim ({xyz}) mm, may miss by {far}")
+    return "\n".join(lines)
+
+
+def _surface_line(s) -> str:
+    if s.kind == "fingertip":
+        return (
+            f"surface     fingertip centres for radius {s.finger_radius * 1e3:.3g} mm: "
+            f"{s.n_faces} faces ({int(s.valid.sum())} usable)"
+        )
+    if s.kind == "refined":
+        return f"surface     refined for face coverage: {s.n_faces} faces"
+    return f"surface     the mesh's own {s.n_faces} faces"
 
 
 def _summary(p, wall: float) -> str:
@@ -45,9 +69,10 @@ def _summary(p, wall: float) -> str:
     t = r.timings_s
     sizes = " ".join(str(n) for n in r.region_sizes)
     lines = [
-        f"mesh        {s.path}: {s.n_faces} faces"
+        f"mesh        {s.path}: {len(s.solid.faces)} faces"
         f" ({'watertight' if s.watertight else 'NOT watertight'}),"
         f" torque length {s.torque_length:.4g} m",
+        _surface_line(s),
         f"phase 1     force-closure search: {r.iterations['fc_search']} iterations, "
         f"{t['fc_search'] * 1e3:.1f} ms, Q = {r.initial_grasp.quality:.4g}",
         f"phase 2     optimisation ({r.method}): {r.iterations['optimization']} iterations, "
@@ -56,6 +81,17 @@ def _summary(p, wall: float) -> str:
         + (f", face quality {r.grasp.face_quality:.4g}" if r.coverage == "face" else ""),
         f"phase 3     regions ({r.coverage}, alpha = {r.alpha:g}): "
         f"{t['regions'] * 1e3:.1f} ms, Q_r = {r.min_quality:.4g}",
+        *(
+            [
+                f"objective   tolerance: {p.widening.evaluations} grasps scored from "
+                f"{len(p.widening.start_tolerances)} starts in "
+                f"{t['tolerance_search'] * 1e3:.0f} ms; smallest tolerance "
+                f"{p.widening.start_tolerances[0] * 1e3:.3g} mm at Algorithm 2's grasp -> "
+                f"{p.widening.aims.min_radius * 1e3:.3g} mm, same Q_r"
+            ]
+            if p.widening is not None
+            else []
+        ),
         f"regions     faces per finger: {sizes}",
         f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
         _tolerance_line(r),
@@ -91,29 +127,62 @@ def _png(path):
     return p
 
 
+def _write_tradeoff(p, out: Path, args):
+    from .plots import plot_tradeoff
+    from .widening import tolerance_tradeoff
+
+    rows = tolerance_tradeoff(p, alphas=args.tradeoff_alphas, n_starts=args.starts, seed=args.seed)
+    table = [
+        "| alpha | Q_r | tolerance, objective quality (mm) | tolerance, objective tolerance (mm) |",
+        "|---|---|---|---|",
+    ]
+    for row in rows:
+        table.append(
+            f"| {row['alpha']:g} | {row['min_quality']:.4g} | "
+            f"{_mm(row['quality_tolerance_m'])} | {_mm(row['tolerance_m'])} |"
+        )
+    md = out.with_name(out.stem + "-tradeoff.md")
+    md.write_text("\n".join(table) + "\n")
+    png = out.with_name(out.stem + "-tradeoff.png")
+    plot_tradeoff(rows, p.result, png)
+    print("\n".join(table))
+    print(f"wrote       {md}, {png}")
+
+
+def _mm(x) -> str:
+    return "unbounded" if x is None else f"{x * 1e3:.3g}"
+
+
 def cmd_regions(args) -> int:
-    from .pipeline import run_pipeline
+    from .pipeline import analyse
     from .plots import plot_convergence, plot_regions
 
     args.plot = _png(args.plot)
     mesh = Path(args.mesh) if args.mesh else _default_mesh()
     t0 = time.perf_counter()
     surface = _load(mesh, args.torque_length)
-    p = run_pipeline(
+    coverage = "face" if args.finger_radius or args.objective == "tolerance" else args.coverage
+    p = analyse(
         surface,
+        finger_radius=args.finger_radius or 0.0,
         n_fingers=args.fingers,
         alpha=args.alpha,
         seed=args.seed,
-        coverage=args.coverage,
+        coverage=coverage,
         method=args.method,
+        objective=args.objective,
+        n_starts=args.starts,
     )
     wall = time.perf_counter() - t0
     print(_summary(p, wall))
     for w in p.result.warnings:
         print(f"warning: {w}", file=sys.stderr)
     out = Path(args.out) if args.out else Path(f"{mesh.stem}-icr.json")
-    p.result.save(out)
-    print(f"wrote       {out}")
+    p.save(out)
+    extra = f" and {out.stem}.surface.obj" if p.surface.kind != "mesh" else ""
+    print(f"wrote       {out}{extra}")
+    if args.tradeoff:
+        _write_tradeoff(p, out, args)
     if args.plot:
         base = Path(args.plot)
         base.parent.mkdir(parents=True, exist_ok=True)
@@ -228,7 +297,7 @@ def cmd_validate(args) -> int:
 
     args.plot = _png(args.plot)
     result = load_result(args.result)
-    surface = surface_for_result(result)
+    surface = surface_for_result(result, result_path=args.result)
     report = _run_validation(result, surface, args, result_path=str(args.result))
     print(_validation_table(report))
     out = Path(args.out) if args.out else Path(args.result).with_suffix(".validation.json")
@@ -237,40 +306,38 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from tqdm import tqdm
-
-    from sim import physical_icr
-
+    from .pipeline import analyse, default_finger_radius
     from .plots import plot_convergence, plot_regions
 
     mesh = Path(args.mesh) if args.mesh else _default_mesh()
     folder = Path(args.out_dir) if args.out_dir else Path(f"{mesh.stem}-icr-run")
     folder.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    config = _sim_config(args)
-    with tqdm(desc="reachable faces", unit="face", leave=False, disable=None) as bar:
-        p = physical_icr(
-            mesh,
-            alpha=args.alpha,
-            seed=args.seed,
-            coverage="face",
-            n_fingers=args.fingers,
-            config=config,
-            progress=bar.update,
-        )
-    print(_summary(p, time.perf_counter() - t0))
-    cf = p.result.contact_filter
-    print(
-        f"fingertips  radius {cf['finger_radius'] * 1e3:.3g} mm: {cf['allowed_faces']} of "
-        f"{p.surface.n_faces} faces reachable"
+    surface = _load(mesh, None)
+    radius = (
+        args.finger_radius if args.finger_radius is not None else default_finger_radius(surface)
     )
+    p = analyse(
+        surface,
+        finger_radius=radius,
+        n_fingers=args.fingers,
+        alpha=args.alpha,
+        seed=args.seed,
+        coverage="face",
+        objective=args.objective,
+        n_starts=args.starts,
+    )
+    print(_summary(p, time.perf_counter() - t0))
     for w in p.result.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    p.result.save(folder / "result.json")
+    p.save(folder / "result.json")
     plot_regions(p.surface, p.result, folder / "regions.png")
     plot_convergence(p.result, folder / "convergence.png")
     _histogram(p, folder / "quality.png", 1_000_000, args.seed)
-    print(f"wrote       {folder}/result.json, regions.png, convergence.png, quality.png")
+    print(
+        f"wrote       {folder}/result.json, result.surface.obj, regions.png, convergence.png, "
+        "quality.png"
+    )
     report = _run_validation(p.result, p.surface, args, result_path=str(folder / "result.json"))
     print(_validation_table(report))
     _write_validation(
@@ -307,7 +374,7 @@ def _study_markdown(report) -> str:
     ]
     for name, curve in report.curves.items():
         lines += [
-            f"### {name.replace('_', ' ')} grasp",
+            f"### {name.replace('_', ' ')}",
             "",
             "| sigma (mm) | force closure | quality >= Q_r | inside regions | held | "
             "within tolerance (of them below Q_r) |",
@@ -349,6 +416,8 @@ def cmd_study(args) -> int:
             seed=args.seed,
             config=_sim_config(args),
             n_workers=args.workers,
+            finger_radius=args.finger_radius,
+            objective=args.objective,
             progress=bar.update,
         )
     (folder / "study.json").write_text(json.dumps(report.to_dict(), indent=1) + "\n")
@@ -366,6 +435,30 @@ def cmd_study(args) -> int:
         "convergence.png, quality.png"
     )
     return 0
+
+
+def _add_core_options(p, *, objective: str, finger_radius):
+    p.add_argument(
+        "--objective",
+        choices=("quality", "tolerance"),
+        default=objective,
+        help="grow regions around Algorithm 2's optimum (quality, the paper) or find the "
+        f"grasp with the largest positioning tolerance at the same Q_r (default {objective})",
+    )
+    p.add_argument(
+        "--starts",
+        type=_nonneg_int,
+        default=2,
+        help="further random starts of the tolerance objective (default 2)",
+    )
+    if finger_radius is None:
+        p.add_argument(
+            "--finger-radius",
+            type=float,
+            default=None,
+            help="spherical fingertip radius in metres: regions of fingertip centres "
+            "(default: point contacts)",
+        )
 
 
 def _add_sim_options(p):
@@ -392,7 +485,8 @@ def _add_sim_options(p):
         "--finger-radius",
         type=float,
         default=None,
-        help="fingertip radius in metres (default 2%% of the torque length)",
+        help="fingertip radius in metres (run: 8 mm or 6%% of the diagonal if smaller; "
+        "validate: the result's, or 2%% of the torque length for point-contact results)",
     )
     p.add_argument("--grip-force", type=float, default=None, help="total preload in newtons")
     p.add_argument(
@@ -453,6 +547,19 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="torque scale in metres (default: largest vertex distance)",
     )
+    _add_core_options(r, objective="quality", finger_radius=None)
+    r.add_argument(
+        "--tradeoff",
+        action="store_true",
+        help="also write the trade-off of tolerance against Q_r (table and picture)",
+    )
+    r.add_argument(
+        "--tradeoff-alphas",
+        type=float,
+        nargs="+",
+        default=[0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1],
+        help="alphas of the trade-off",
+    )
     r.add_argument("--out", help="result file (default: MESHNAME-icr.json)")
     r.add_argument(
         "--plot", help="write pictures: FILE.png, FILE_convergence.png, FILE_quality.png"
@@ -481,14 +588,16 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser(
         "run",
         help="the main job: regions for real fingertips, then physics",
-        description="Regions with face coverage on the faces a fingertip can "
-        "reach, then validation; writes a report folder.",
+        description="Regions of fingertip centres for spherical fingertips (default "
+        "radius 8 mm, or 6%% of the object's diagonal if smaller), widened for positioning "
+        "tolerance, then validation in MuJoCo; writes a report folder.",
     )
     run.add_argument("mesh", nargs="?", help="mesh file (default: the bundled knight)")
     run.add_argument("--alpha", type=float, default=0.5)
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--fingers", type=int, default=7)
     run.add_argument("--out-dir", help="report folder (default: MESHNAME-icr-run)")
+    _add_core_options(run, objective="tolerance", finger_radius="shared")
     _add_sim_options(run)
     run.set_defaults(func=cmd_run)
 
@@ -509,6 +618,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="perturbed grasps simulated per error level (default 20)",
     )
     st.add_argument("--out-dir", help="report folder (default: MESHNAME-icr-study)")
+    _add_core_options(st, objective="tolerance", finger_radius="shared")
     _add_sim_options(st)
     st.set_defaults(func=cmd_study, samples=200)
     return parser

@@ -33,7 +33,8 @@ class RegionError(IcrError):
 
 
 class ResultFileError(IcrError, ValueError):
-    """A result file is missing, is not JSON, or does not follow the ``icr-result/2`` schema (or the older ``icr-result/1``)."""
+    """A result file is missing, is not JSON, or follows neither ``icr-result/2`` nor the older
+    ``icr-result/1``."""
 
 
 class MeshWarning(UserWarning):

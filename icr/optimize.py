@@ -121,13 +121,10 @@ def _scan(pool, score, verts, threshold, method, rng):
 
 def _face_state(inv, facets, surface, faces):
     """Face quality of the current grasp, and the excess E_j of its faces' vertex wrenches."""
-    cols = (3 * faces[:, None] + np.arange(3)).ravel()
-    excess = inv[:, 6][:, None] - inv @ surface.vertex_affine[:, cols]  # (7, 21)
-    owner = np.repeat(np.arange(7), 3)
+    excess = inv[:, 6][:, None] - inv @ surface.generator_affine(faces)  # (7, 7 g)
+    owner = np.repeat(np.arange(7), surface.n_generators)
     norms = np.linalg.norm(inv[:, :6], axis=1)
     dist = excess / norms[:, None]  # outward distances a_j . w_v
-    if surface.margins is not None:
-        dist -= surface.face_margins[faces][owner][None, :]
     dist[np.arange(7)[:, None] == owner[None, :]] = np.inf
     flat = int(np.argmin(dist))
     return float(dist.flat[flat]), excess, owner, flat // dist.shape[1]
@@ -142,9 +139,7 @@ def _best_face_replacement(
     threshold = qf + tolerances.improvement * max(abs(qf), 1e-12)
     # the facet opposite i survives replacing i, with its terms over the other fingers' faces
     norms = np.linalg.norm(inv[:, :6], axis=1)
-    vmargin = surface.face_margins[faces][owner] if surface.margins is not None else None
-    shift = 0.0 if vmargin is None else vmargin
-    kept = [((excess[i] / norms[i] - shift)[owner != i]).min() for i in range(7)]
+    kept = [(excess[i, owner != i] / norms[i]).min() for i in range(7)]
     verts = np.array([i for i in range(7) if i != jstar and kept[i] > threshold])
     if verts.size == 0:
         return None
@@ -154,9 +149,8 @@ def _best_face_replacement(
     col2 = norms2[faces_pos]
 
     def score(block):
-        cols = (3 * cand[block][:, None] + np.arange(3)).ravel()
-        cexcess = inv[:, 6][:, None] - inv @ surface.vertex_affine[:, cols]  # (7, 3b)
-        cexcess = cexcess.reshape(7, len(block), 3).transpose(1, 0, 2)
+        cexcess = inv[:, 6][:, None] - inv @ surface.generator_affine(cand[block])  # (7, g b)
+        cexcess = cexcess.reshape(7, len(block), -1).transpose(1, 0, 2)
         coords = (inv @ affine[:, block]).T
         return face_replacement_scores(
             inv,
@@ -169,8 +163,6 @@ def _best_face_replacement(
             tolerances,
             column_norms=(col2, norms2[block]),
             min_quality=floor,
-            vertex_margin=vmargin,
-            cand_margin=None if vmargin is None else surface.face_margins[cand[block]],
         )
 
     return _scan(pool, score, verts, threshold, method, rng)
@@ -224,8 +216,7 @@ def _hull_objective(facets, surface, faces, coverage):
     if coverage == "centroid":
         j = int(np.argmin(facets.distances))
         return facets.distances[j], j
-    reach = surface.vertex_wrenches[faces] @ facets.normals.T  # (k, 3, f)
-    reach -= surface.face_margins[faces][:, None, None]
+    reach = surface.generators(faces) @ facets.normals.T  # (k, g, f)
     best = (np.inf, 0)
     for k in range(len(faces)):
         inc = facets.incident(k)
@@ -353,11 +344,7 @@ def optimize_grasp(
             surface, faces, method, rng, max_iterations, "face", tolerances, floor=floor
         )
     final = hull_facets(surface.wrenches[faces], tolerances)
-    face_q = (
-        face_quality(final, surface.vertex_wrenches[faces], surface.face_margins[faces])
-        if coverage == "face"
-        else None
-    )
+    face_q = face_quality(final, surface.generators(faces)) if coverage == "face" else None
     return OptimizationResult(
         grasp=Grasp(faces=tuple(int(f) for f in faces), quality=final.quality, face_quality=face_q),
         iterations=len(qualities) - 1 + max(len(face_qualities) - 1, 0),

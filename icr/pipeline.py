@@ -19,7 +19,7 @@ from .search import SearchResult, find_force_closure_grasp
 from .surface import ContactSurface, load_surface
 
 OBJECTIVES = ("quality", "tolerance")
-DEFAULT_STARTS = 4  # further starts of the tolerance objective (see scripts/benchmark_icr.py)
+DEFAULT_STARTS = 2  # further starts of the tolerance objective (scripts/tolerance_table.py)
 AUTO_EDGE_FRACTION = 1 / 60  # face coverage refines faces longer than this times the diagonal
 
 
@@ -47,6 +47,19 @@ def _aims(surface, regions):
     from .positioning import aim_points
 
     return aim_points(surface, regions.faces)
+
+
+DEFAULT_FINGER_RADIUS = 0.008  # m
+DEFAULT_FINGER_FRACTION = 0.06  # of the object's diagonal, for small objects
+
+
+def default_finger_radius(surface: ContactSurface) -> float:
+    """The fingertip radius ``icr run`` uses: 8 mm (a 16 mm fingertip, as on common robot
+    hands and gripper pads), or 6 % of the object's diagonal when that is smaller (a
+    6 cm chess knight gets 4.4 mm), so that small objects are not grasped by spheres their
+    own size."""
+    diagonal = float(np.linalg.norm(surface.mesh.extents))
+    return min(DEFAULT_FINGER_RADIUS, DEFAULT_FINGER_FRACTION * diagonal)
 
 
 def prepare_surface(
@@ -91,6 +104,7 @@ def run_pipeline(
     method: str = "first",
     objective: str = "quality",
     n_starts: int = DEFAULT_STARTS,
+    refine_levels: int = 2,
     contact_filter: dict | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> Pipeline:
@@ -98,9 +112,11 @@ def run_pipeline(
     :func:`compute_icr`.
 
     ``contact_filter`` describes how ``surface`` was restricted (:meth:`ContactSurface.restricted`)
-    and is recorded in the result.
+    and is recorded in the result. With face coverage the regions are finally grown on the
+    surface with their neighbourhoods split ``refine_levels`` times
+    (:func:`icr.widening.certify_regions`), and the result indexes that surface.
     """
-    from .errors import ParameterError, check_range
+    from .errors import ParameterError, RegionError, check_range
     from .regions import COVERAGES
 
     # fail on bad settings before any work
@@ -124,29 +140,72 @@ def run_pipeline(
     opt = optimize_grasp(
         surface, search.grasp, method=method, coverage=coverage, rng=rng, tolerances=tolerances
     )
-    regions = compute_regions(
-        surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
-    )
+    certified_seeds = coverage == "face" and surface.touched is not None
+    if certified_seeds:
+        # on a fingertip surface the faces' sampled contact sets only guide the search: Q is
+        # the face quality of the optimum's faces split and sampled again, with the closure
+        from .widening import certified_face_quality
+
+        t0 = time.perf_counter()
+        q_cert, _ = certified_face_quality(surface, opt.grasp, refine_levels, tolerances)
+        if q_cert <= tolerances.no_closure_quality:
+            raise RegionError(
+                f"the grasp's faces are too large for a guarantee at every point of them (face "
+                f"quality {q_cert:.3g} with fingertips of radius {surface.finger_radius:g} m: "
+                "the object's facets turn the contact normal too far under one fingertip "
+                "face); use a smaller finger radius or point contacts"
+            )
+        opt = replace(opt, grasp=replace(opt.grasp, face_quality=q_cert))
+        regions = Regions(
+            (), float(alpha) * q_cert, float(alpha), "face", (), time.perf_counter() - t0
+        )
+    else:
+        regions = compute_regions(
+            surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
+        )
     widening = None
-    grasp, final = opt.grasp, regions
+    grasp, final, aims = opt.grasp, regions, None
     timings = {"fc_search": search.seconds, "optimization": opt.seconds, "regions": regions.seconds}
+    initial, optimal = search.grasp, opt.grasp
     if objective == "tolerance":
         from .widening import extra_starts, widen_regions
 
         t0 = time.perf_counter()
-        starts = [
-            opt.grasp,
-            *extra_starts(surface, n_starts, rng, method=method, tolerances=tolerances),
-        ]
-        widening = widen_regions(surface, starts, regions.min_quality, tolerances=tolerances)
+        more = extra_starts(surface, n_starts, rng, method=method, tolerances=tolerances)
+        widening = widen_regions(
+            surface, [opt.grasp, *more], regions.min_quality, rng=rng, tolerances=tolerances
+        )
         grasp = widening.grasp
-        final = replace(widening.regions, alpha=float(alpha))
         timings["tolerance_search"] = time.perf_counter() - t0
-        aims = widening.aims
-    elif coverage == "face":
-        aims = _aims(surface, regions)
-    else:
-        aims = None
+    if coverage == "face":  # follow the zones inside faces, then measure
+        from .widening import certify_regions
+
+        t0 = time.perf_counter()
+        # the search compares grasps by estimates: measure its best few exactly, and
+        # Algorithm 2's grasp, and keep the widest (so never narrower than Algorithm 2's)
+        contenders = [opt.grasp]
+        if widening is not None:
+            contenders += [g for g in widening.ranked if g.faces != opt.grasp.faces]
+        cert = None
+        for g in contenders:
+            try:
+                c = certify_regions(
+                    surface,
+                    g,
+                    regions.min_quality,
+                    levels=refine_levels,
+                    alpha=float(alpha),
+                    tolerances=tolerances,
+                )
+            except RegionError:
+                if g is opt.grasp:
+                    raise
+                continue  # its faces lost Q_r once sampled finely
+            if cert is None or c.aims.min_radius > cert.aims.min_radius:
+                cert = c
+        surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
+        initial, optimal = cert.moved(initial), cert.moved(optimal)
+        timings["certification"] = time.perf_counter() - t0
     notes = list(surface.warnings)
     if surface.symmetry.near_symmetric(tolerances):
         notes.append(surface.symmetry.warning())
@@ -158,17 +217,11 @@ def run_pipeline(
     if widening is not None:
         history["start_tolerance_m"] = list(widening.start_tolerances)
         history["tolerance_m"] = list(widening.history)
-    margins = patches = bounds = None
-    if surface.margins is not None:
-        m = surface.face_margins
-        margins = tuple(tuple(float(m[f]) for f in r) for r in final.faces)
-    if surface.normal_bounds is not None:
-        b = surface.normal_bounds
-        bounds = tuple(tuple(float(b[f]) for f in r) for r in final.faces)
-    if surface.kind == "fingertip":
+    patches = None
+    if surface.touched is not None:  # the object faces each region's fingertip touches
+        t = surface.touched
         patches = tuple(
-            tuple(int(f) for f in surface.fingertip.contact_patch(np.asarray(r)))
-            for r in final.faces
+            tuple(int(f) for f in np.unique(t[list(r)][t[list(r)] >= 0])) for r in final.faces
         )
     described = None
     if surface.kind != "mesh":
@@ -192,7 +245,7 @@ def run_pipeline(
         seed=seed,
         coverage=coverage,
         method=method,
-        initial_grasp=search.grasp,
+        initial_grasp=initial,
         grasp=grasp,
         min_quality=final.min_quality,
         regions=final.faces,
@@ -206,10 +259,8 @@ def run_pipeline(
         surface=described,
         objective=objective,
         aim_points=None if aims is None else tuple(tuple(float(x) for x in p) for p in aims.points),
-        optimal_grasp=opt.grasp if objective == "tolerance" else None,
-        region_margins=margins,
+        optimal_grasp=optimal if objective == "tolerance" else None,
         contact_patches=patches,
-        region_normal_bounds=bounds,
         analysed=surface if surface.kind != "mesh" else None,
     )
     return Pipeline(surface, search, opt, final, result, widening)
@@ -275,11 +326,10 @@ def compute_icr(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recorded in the result instead
         surface = load_surface(mesh_or_path, torque_length=torque_length, tolerances=tolerances)
-    surface = prepare_surface(
-        surface, finger_radius=finger_radius, coverage=coverage, max_edge=max_edge
-    )
-    return run_pipeline(
+    return analyse(
         surface,
+        finger_radius=finger_radius,
+        max_edge=max_edge,
         objective=objective,
         n_starts=n_starts,
         n_fingers=n_fingers,
@@ -289,3 +339,56 @@ def compute_icr(
         method=method,
         tolerances=tolerances,
     ).result
+
+
+_REFINE_RETRIES = 3
+
+
+def analyse(
+    surface: ContactSurface,
+    *,
+    finger_radius: float = 0.0,
+    max_edge: float | str | None = "auto",
+    spacing: float | None = None,
+    coverage: str = "centroid",
+    **settings,
+) -> Pipeline:
+    """:func:`prepare_surface`, then :func:`run_pipeline`; with face coverage, a surface whose
+    faces are still too large for a guarantee at every point of the optimum's faces is refined
+    further (edges halved, up to three times) instead of refused."""
+    from .errors import RegionError
+
+    analysed = prepare_surface(
+        surface,
+        finger_radius=finger_radius,
+        coverage=coverage,
+        max_edge=max_edge,
+        spacing=spacing,
+    )
+    seed = settings.pop("seed", 0)
+    for attempt in range(_REFINE_RETRIES + 1):
+        try:
+            run = {k: v for k, v in settings.items() if k != "_notes"}
+            p = run_pipeline(analysed, coverage=coverage, seed=seed, **run)
+        except RegionError as exc:
+            if coverage != "face" or attempt == _REFINE_RETRIES or "too large" not in str(exc):
+                raise
+            if analysed.kind == "fingertip":
+                # the facets under a fingertip face turn its contact normal too far for this
+                # seed's optimum; the next seed's optimum may sit where they do not
+                note = (
+                    f"seed {seed}'s optimum had no guarantee at every point of its fingertip "
+                    f"faces; the regions are those of seed {seed + 1}"
+                )
+                seed = (seed or 0) + 1
+                settings["_notes"] = (*settings.get("_notes", ()), note)
+                continue
+            if surface.kind != "mesh":
+                raise
+            analysed = surface.refined(0.5 * float(analysed.mesh.edges_unique_length.max()))
+            continue
+        notes = settings.get("_notes", ())
+        if notes:
+            p = replace(p, result=replace(p.result, warnings=(*p.result.warnings, *notes)))
+        return p
+    raise AssertionError("unreachable")  # the loop returns or raises

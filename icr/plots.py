@@ -129,3 +129,39 @@ def plot_quality_histogram(qualities, result: IcrResult, path, *, sampled: bool 
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return Path(path)
+
+
+def plot_tradeoff(rows, result: IcrResult, path):
+    """Write a PNG of the guaranteed positioning tolerance against ``Q_r``, for both
+    objectives (rows of :func:`icr.widening.tolerance_tradeoff`)."""
+    q = [r["min_quality"] for r in rows]
+    big = 1e3 * max((r["tolerance_m"] or 0) for r in rows) or 1.0
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for key, label, style in (
+        ("quality_tolerance_m", "objective quality (Algorithm 2's grasp)", "o--"),
+        ("tolerance_m", "objective tolerance (widened)", "s-"),
+    ):
+        mm = [big * 1.05 if r[key] is None else r[key] * 1e3 for r in rows]
+        ax.plot(q, mm, style, label=label)
+    for r in rows:
+        ax.annotate(
+            f"{r['alpha']:g}",
+            (r["min_quality"], (r["tolerance_m"] or 0) * 1e3),
+            textcoords="offset points",
+            xytext=(4, 4),
+            fontsize=7,
+        )
+    tip = result.finger_radius
+    ax.set(
+        xlabel="guaranteed quality Q_r",
+        ylabel="positioning tolerance (mm)",
+        title=f"{Path(result.mesh.get('path') or 'mesh').name}: tolerance against Q_r "
+        + (f"(fingertips {tip * 1e3:.3g} mm)" if tip else "(point contacts)")
+        + "\nlabels: alpha",
+    )
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return Path(path)

@@ -60,6 +60,14 @@ def _segment_distances(point, a, b) -> np.ndarray:
     return np.linalg.norm(a + t[:, None] * ab - point, axis=1)
 
 
+def _point_segment_distances(points, a, b) -> np.ndarray:
+    """Distances from each of ``points`` (m, 3) to each segment ``a[k]``-``b[k]``, ``(m, b)``."""
+    ab = b - a  # (b, 3)
+    ap = points[:, None, :] - a[None]  # (m, b, 3)
+    t = np.clip(np.einsum("mkd,kd->mk", ap, ab) / np.einsum("kd,kd->k", ab, ab), 0, 1)
+    return np.linalg.norm(ap - t[..., None] * ab[None], axis=2)
+
+
 def boundary_edges(surface, region) -> np.ndarray:
     """Vertex pairs of the edges that only one face of ``region`` has, ``(b, 2) int``."""
     mesh = surface.mesh
@@ -127,7 +135,7 @@ def _aim_in_region(surface, region):
     near, _ = cKDTree(samples).query(cand)
     lower = near - spacing / 2
     top = np.argsort(-lower)[:_EXACT_CANDIDATES]
-    exact = np.array([_segment_distances(cand[k], a, b).min() for k in top])
+    exact = _point_segment_distances(cand[top], a, b).min(axis=1)
     best = int(np.argmax(exact))
     return cand[top[best]], int(owner[top[best]]), float(exact[best])
 

@@ -222,7 +222,7 @@ def _inverse_or_identity(m, tolerances):
     return np.full((7, 7), np.inf) if inv is None else inv
 
 
-def face_quality(facets: HullFacets, vertex_wrenches, margins=None) -> float:
+def face_quality(facets: HullFacets, vertex_wrenches) -> float:
     """Quality guaranteed for any contact points on a grasp's faces (``coverage="face"``).
 
     By the zone argument of :mod:`icr.regions`, a grasp whose finger ``k`` touches anywhere on
@@ -235,14 +235,11 @@ def face_quality(facets: HullFacets, vertex_wrenches, margins=None) -> float:
     ----------
     facets : HullFacets
         Facets of the hull of the grasp's centroid wrenches.
-    vertex_wrenches : (k, 3, 6) float
-        Wrenches of each grasp face's three vertices with the face's normal.
-    margins : (k,) float, optional
-        Each face's margin (:attr:`icr.ContactSurface.margins`), subtracted from its terms.
+    vertex_wrenches : (k, g, 6) float
+        Wrenches spanning each grasp face's wrench set: its three vertices' with the face's
+        normal (:meth:`icr.ContactSurface.generators`).
     """
-    reach = np.asarray(vertex_wrenches) @ facets.normals.T  # (k, 3, f)
-    if margins is not None:
-        reach = reach - np.asarray(margins, dtype=float)[:, None, None]
+    reach = np.asarray(vertex_wrenches) @ facets.normals.T  # (k, g, f)
     # a finger on no facet (interior to a hull of more than seven) constrains nothing
     terms = (reach[k][:, inc].min() for k in range(len(reach)) if (inc := facets.incident(k)).size)
     return float(min(terms, default=np.inf))
@@ -259,8 +256,6 @@ def face_replacement_scores(
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     column_norms=None,
     min_quality=0.0,
-    vertex_margin=None,
-    cand_margin=None,
 ):
     """Face quality of the simplices obtained by replacing one vertex by each of many candidates.
 
@@ -279,8 +274,8 @@ def face_replacement_scores(
         ``E_j`` of the current grasp faces' vertex wrenches.
     owner : (m,) int
         Finger (0..6) of each of those vertices.
-    cand_excess : (c, 7, 3) float
-        ``E_j`` of each candidate face's three vertex wrenches.
+    cand_excess : (c, 7, g) float
+        ``E_j`` of each candidate face's generators (three vertex wrenches on flat faces).
     replace : (r,) int
         Positions that each candidate may replace.
     threshold : float
@@ -290,10 +285,6 @@ def face_replacement_scores(
     min_quality : float
         Moves that leave the centroid quality at or below this get ``-inf``: while the face
         quality is negative, flattening the simplex would raise it towards zero.
-    vertex_margin : (m,) float, optional
-        Margin of the face each current vertex belongs to, subtracted from its terms.
-    cand_margin : (c,) float, optional
-        Margin of each candidate face.
 
     Returns
     -------
@@ -322,8 +313,6 @@ def face_replacement_scores(
         numc = cand_excess - r[:, :, None] * cand_excess[:, i, None, :]  # (c, 7, 3)
         numc[:, i, :] = np.inf  # the new face is finger i: facet i does not contain it
         numc *= inv_norm[:, :, None]
-        if cand_margin is not None:
-            numc -= cand_margin[:, None, None]
         centroid_q = (new_h * inv_norm).min(axis=1)
         ok &= centroid_q > min_quality
         if column_norms is not None:
@@ -339,8 +328,6 @@ def face_replacement_scores(
         num[:, i, :] = ev[i][None, :] / zi[live, None]
         num[:, rows[:, None] == owner[keep][None, :]] = np.inf  # facet j lacks finger j
         num *= inv_norm[live, :, None]
-        if vertex_margin is not None:
-            num -= vertex_margin[keep][None, None, :]
         worst = np.minimum(num.reshape(len(num), -1).min(axis=1), bound[live])
         out[live, col] = np.where(np.isfinite(worst), worst, -np.inf)
     return out

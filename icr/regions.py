@@ -82,13 +82,10 @@ class Regions:
 
 def face_reach(surface: ContactSurface, normals) -> np.ndarray:
     """Least reach of every face along each zone normal, ``(n, f) float``: the smallest
-    ``a . w`` over its three vertex wrenches, less the face's margin (0 on exact faces, the
-    fingertip surface's curvature bound otherwise), so that every point of the face, and every
-    real contact it stands for, reaches at least that far."""
-    reach = (surface.vertex_wrenches @ np.asarray(normals).T).min(axis=1)
-    if surface.margins is not None:
-        reach -= surface.face_margins[:, None]
-    return reach
+    ``a . w`` over the wrenches spanning its contacts (its three vertex wrenches on a flat face;
+    on a fingertip surface those of the object faces it touches), so that every contact of the
+    face reaches at least that far (:meth:`ContactSurface.least_reach`)."""
+    return surface.least_reach(normals)
 
 
 def grow_region(surface: ContactSurface, seed: int, member: np.ndarray) -> tuple[int, ...]:
@@ -157,7 +154,7 @@ def compute_regions(
     # centroid, or the least of its three vertices' (the whole face then lies beyond).
     if coverage == "centroid":
         reach = surface.wrenches @ facets.normals.T
-    else:  # the margin carries the curvature of a fingertip surface (ContactSurface.margins)
+    else:  # every contact of a face: its generators (ContactSurface.least_reach)
         reach = face_reach(surface, facets.normals)
     incident = [facets.incident(i) for i in range(len(faces))]
     if coverage == "centroid":

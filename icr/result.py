@@ -4,8 +4,8 @@ The file holds everything needed to check a result from it and the mesh alone (D
 mesh's hash and face count, the reference point and torque length that define the wrenches, the
 grasps, ``Q_r`` and the regions as face indices. When the regions index another surface than the
 mesh (a refinement of it, or the surface of fingertip centres), that surface is written beside
-the result (``surface``: path relative to the result file, sha256, kind, finger radius), with
-the margin of each region face. ``icr-result/1`` files (no ``surface``) still load.
+the result (``surface``: path relative to the result file, sha256, kind, finger radius), and
+with fingertips the object faces each region touches. ``icr-result/1`` files still load.
 """
 
 from __future__ import annotations
@@ -76,14 +76,11 @@ class IcrResult:
         Where to aim each finger (metres, on the analysed surface), with face coverage.
     optimal_grasp : Grasp or None
         With ``objective="tolerance"``, Algorithm 2's optimum, whose quality defines ``Q_r``.
-    region_margins : tuple of tuple of float or None
-        The margin (:attr:`icr.ContactSurface.margins`) of each region face, parallel to
-        ``regions``, for surfaces whose faces carry one.
-    region_normal_bounds : tuple of tuple of float or None
-        Fingertips: the bound (radians) on the angle between each region face's normal and the
-        true contact normals it stands for, parallel to ``regions``.
     contact_patches : tuple of tuple of int or None
-        With fingertips: the object faces each region's fingertip touches.
+        With fingertips: the object faces (of the mesh) that a fingertip centred anywhere in
+        each region touches. The guarantee is checkable from them: every corner wrench of
+        every face of patch ``i`` (the point-contact wrench, with the face's normal) lies in
+        zone ``i``.
     """
 
     mesh: dict
@@ -109,9 +106,7 @@ class IcrResult:
     objective: str = "quality"
     aim_points: tuple | None = None
     optimal_grasp: Grasp | None = None
-    region_margins: tuple | None = None
     contact_patches: tuple | None = None
-    region_normal_bounds: tuple | None = None
     analysed: object | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -159,7 +154,7 @@ class IcrResult:
         d["optimal_grasp"] = None if self.optimal_grasp is None else _grasp_dict(self.optimal_grasp)
         if self.aim_points is not None:
             d["aim_points"] = [list(p) for p in self.aim_points]
-        for key in ("region_margins", "contact_patches", "region_normal_bounds"):
+        for key in ("contact_patches",):
             if getattr(self, key) is not None:
                 d[key] = [list(r) for r in getattr(self, key)]
         d["warnings"] = list(self.warnings)
@@ -274,15 +269,9 @@ def load_result(path) -> IcrResult:
             if d.get("aim_points") is None
             else tuple(tuple(float(x) for x in p) for p in d["aim_points"]),
             optimal_grasp=None if d.get("optimal_grasp") is None else _grasp(d["optimal_grasp"]),
-            region_margins=None
-            if d.get("region_margins") is None
-            else tuple(tuple(float(x) for x in r) for r in d["region_margins"]),
             contact_patches=None
             if d.get("contact_patches") is None
             else tuple(tuple(int(x) for x in r) for r in d["contact_patches"]),
-            region_normal_bounds=None
-            if d.get("region_normal_bounds") is None
-            else tuple(tuple(float(x) for x in r) for r in d["region_normal_bounds"]),
         )
     except (TypeError, KeyError, ValueError) as exc:
         raise ResultFileError(f"{path} has a malformed field ({exc})") from None

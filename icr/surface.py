@@ -57,19 +57,21 @@ class ContactSurface:
         surface of fingertip centres (:meth:`with_fingertips`).
     finger_radius : float, metres
         Radius of the spherical fingertips the surface is for; 0 for point contacts.
-    margins : (n,) float or None
-        Scaled-wrench margin of each face under ``coverage="face"``: every true contact that a
-        point of face ``f`` stands for has a wrench within ``margins[f]`` (along any unit
-        direction) of the flat face's wrench there, so a zone test made ``margins[f]`` stricter
-        holds for the real contact (:meth:`with_fingertips` derives it). None: exact faces.
     source_faces : (n,) int or None
         Input-mesh face of each face: the face it subdivides (``"refined"``) or the object face
         the fingertip touches from its centroid (``"fingertip"``). None for ``"mesh"``.
     base : ContactSurface or None
         The input mesh's surface, when ``mesh`` is another surface; None: ``mesh`` is it.
-    normal_bounds : (n,) float or None, radians
-        Bound on the angle between each face's normal and the true contact normals it stands
-        for (fingertip surfaces); None: exact.
+    touched : (n, k) int or None
+        Fingertip surfaces: the object faces a fingertip centred on each face touches (around
+        the features it touches, padded with -1; :mod:`icr.fingertip_field`); the contact
+        wrenches lie in the hull of those faces' corner wrenches. On the surface as built they
+        are sampled on each face's central sixteenth (:data:`SEED_SHRINK`), where a grasp's
+        finger sits; faces split by :meth:`subdivided` are sampled whole. None: the face's
+        own corners.
+    tip_faces : (n,) int or None
+        Face of :attr:`fingertip` that each face lies in (after :meth:`subdivided`); None:
+        the same face.
     fingertip : icr.fingertip.FingertipSurface or None
         The fingertip-centre geometry behind a ``"fingertip"`` surface (contacts, bounds).
     """
@@ -88,10 +90,10 @@ class ContactSurface:
     warnings: tuple[str, ...] = field(default=())
     kind: str = "mesh"
     finger_radius: float = 0.0
-    margins: np.ndarray | None = None
     source_faces: np.ndarray | None = None
     base: ContactSurface | None = None
-    normal_bounds: np.ndarray | None = None
+    tip_faces: np.ndarray | None = None
+    touched: np.ndarray | None = None
     fingertip: object | None = None
 
     @property
@@ -105,19 +107,50 @@ class ContactSurface:
         this one otherwise (a refined mesh is the same solid)."""
         return self.base if self.kind == "fingertip" else self
 
-    @cached_property
-    def face_margins(self) -> np.ndarray:
-        """:attr:`margins`, zeros for exact faces, ``(n,) float``."""
-        if self.margins is None:
-            return np.zeros(self.n_faces)
-        return np.asarray(self.margins, dtype=float)
+    @property
+    def n_generators(self) -> int:
+        """Wrenches spanning each face's wrench set (:meth:`generators`)."""
+        return 3 if self.touched is None else 3 * self.touched.shape[1]
 
-    def fingertip_normal_bound(self, faces) -> np.ndarray:
-        """:attr:`normal_bounds` of the given faces (radians), zeros for exact faces."""
+    def generators(self, faces) -> np.ndarray:
+        """Wrenches whose convex hull holds every contact wrench of each face,
+        ``(k, g, 6) float`` (``g`` = :attr:`n_generators`): the face's three corner wrenches,
+        or on a fingertip surface the corner wrenches of the object faces it touches (the
+        list padded by repeating its first face).
+
+        A zone test passed by a face's generators holds for every contact of that face.
+        """
         faces = np.asarray(faces, dtype=np.int64)
-        if self.normal_bounds is None:
-            return np.zeros(faces.shape)
-        return np.asarray(self.normal_bounds, dtype=float)[faces]
+        if self.touched is None:
+            return self.vertex_wrenches[faces]
+        t = self.touched[faces]
+        t = np.where(t < 0, t[:, :1], t)
+        return self.base.vertex_wrenches[t].reshape(len(faces), -1, 6)
+
+    def generator_affine(self, faces) -> np.ndarray:
+        """``[w; 1]`` of the generators of ``faces`` as columns, face after face,
+        ``(7, k g) float``."""
+        g = self.generators(faces).reshape(-1, 6)
+        return np.vstack([g.T, np.ones(len(g))])
+
+    def least_reach(self, normals) -> np.ndarray:
+        """Smallest ``a . w`` over each face's generators for each zone normal ``a``,
+        ``(n, f) float``: every contact of the face reaches at least that far."""
+        normals = np.asarray(normals, dtype=float)
+        if self.touched is None:
+            return (self.vertex_wrenches @ normals.T).min(axis=1)
+        per_object = (self.base.vertex_wrenches @ normals.T).min(axis=1)  # (m, f)
+        t = self.touched
+        reach = np.where((t >= 0)[:, :, None], per_object[np.maximum(t, 0)], np.inf)
+        return reach.min(axis=1)
+
+    def contact_normals(self, faces) -> list[np.ndarray]:
+        """Inward normals of the object faces each face's contacts lie among (its own normal
+        for flat faces), for comparing physics' contact normals with the analysis."""
+        faces = np.asarray(faces, dtype=np.int64)
+        if self.touched is None:
+            return [self.normals[f][None] for f in faces]
+        return [self.base.normals[t[t >= 0]] for t in self.touched[faces]]
 
     @property
     def n_faces(self) -> int:
@@ -247,22 +280,12 @@ class ContactSurface:
         exactly (:mod:`icr.fingertip` builds it). Reference point and torque length stay the
         object's.
 
-        The analysed faces are flat while :math:`S_r` is curved; each face ``f`` carries bounds
-        ``theta_f`` on the angle between its normal and the true contact normals it stands for
-        and ``delta_f`` on its distance to :math:`S_r`. For a unit zone normal
-        ``a = (a_F, a_T)``, ``a . w(x, n) = n . v(x)`` with ``v(x) = a_F + a_T x (x - c) /
-        lambda``; for a true centre ``x = x0 + e`` (``x0`` on the face, ``|e| <= delta_f``) and
-        normal ``n`` within ``theta_f`` of the face normal ``n0``:
-
-            a . w(x, n) >= a . w(x0, n0) - |n - n0| |v(x0)| - delta_f / lambda
-                        >= a . w(x0, n0) - 2 sin(theta_f / 2) sqrt(1 + rho_f^2 / lambda^2)
-                           - delta_f / lambda,
-
-        using ``|v| <= |a_F| + |a_T| |x0 - c| / lambda <= sqrt(1 + |x0 - c|^2 / lambda^2)``
-        (Cauchy-Schwarz, ``|a| = 1``) and ``rho_f`` the largest distance from ``c`` to the
-        face's vertices. That last line minus ``a . w(x0, n0)`` is ``margins[f]``: a face passes
-        the zone test of ``coverage="face"`` only with its vertex wrenches ``margins[f]``
-        inside the zone, and then every real sphere it stands for is in the zone.
+        The analysed faces are flat while :math:`S_r` is curved (around an edge of the object it
+        is a cylinder of radius ``r``), so a face's normal is not the contact normal: each face
+        instead carries the object faces a fingertip centred on it touches (``touched``), and
+        its contact wrenches lie in the hull of their corner wrenches
+        (:mod:`icr.fingertip_field`); Algorithm 3's face test uses those (:meth:`least_reach`).
+        The centroid wrench (Algorithms 1 and 2) is the exact one of the centroid's contact.
 
         Raises
         ------
@@ -270,21 +293,23 @@ class ContactSurface:
             ``finger_radius`` out of range, or the surface is not the input mesh.
         """
         from .fingertip import fingertip_surface
+        from .fingertip_field import contact_sets
 
         if self.kind != "mesh":
             raise ParameterError(f"fingertips need the input mesh; this surface is {self.kind}")
         tips = fingertip_surface(self.mesh, finger_radius, spacing=spacing)
+        # what a fingertip centred on the central sixteenth of each face touches: the face
+        # that the grasp's finger keeps once regions are certified on faces split twice
+        tri = np.asarray(tips.vertices)[np.asarray(tips.faces)]
+        centre = tri.mean(axis=1, keepdims=True)
+        core = (centre + (tri - centre) * SEED_SHRINK).reshape(-1, 3)
+        sets = contact_sets(self.mesh, core, np.arange(len(core)).reshape(-1, 3), closure=False)
         mesh = tips.to_trimesh()
         normals = -np.asarray(mesh.face_normals, dtype=float)
-        valid = np.asarray(tips.usable, dtype=bool).copy()
-        normals[~valid] = 0.0
-        corners = mesh.vertices[mesh.faces]
-        rho = np.linalg.norm(corners - self.reference_point, axis=2).max(axis=1)
-        rho = rho + tips.offset_bound
-        lam = self.torque_length
-        margins = (
-            2 * np.sin(np.minimum(tips.normal_bound, np.pi) / 2) * np.sqrt(1 + (rho / lam) ** 2)
-            + tips.offset_bound / lam
+        area = mesh.area_faces
+        valid = (area > 1e-12 * float(tips.spacing) ** 2) & (sets.sizes > 0)
+        wrenches = contact_wrenches(
+            sets.centroid_contacts, sets.centroid_normals, self.reference_point, self.torque_length
         )
         return _analysed(
             self,
@@ -294,11 +319,103 @@ class ContactSurface:
             kind="fingertip",
             source_faces=np.asarray(tips.contact_faces, dtype=np.int64),
             finger_radius=float(tips.finger_radius),
-            margins=margins,
             base=self,
             fingertip=tips,
-            normal_bounds=np.asarray(tips.normal_bound, dtype=float),
+            touched=sets.touched,
+            wrenches=wrenches,
         )
+
+    def subdivided(self, faces, levels: int = 2):
+        """This surface with the given faces split into four, ``levels`` times over.
+
+        Every child is coplanar with its face and inherits its normal (and on a fingertip
+        surface the object faces it touches), so the wrenches of every point are unchanged,
+        and the midpoint split keeps each face's centroid as the centroid of its central
+        child. Inside the split set faces still share edges; along its border the children
+        meet their unsplit neighbours in T-junctions, across which regions do not grow (the
+        border then counts as a region boundary, which only understates tolerances). Regions
+        use it to follow the zones' boundaries inside faces.
+
+        Returns
+        -------
+        surface : ContactSurface
+        parent : (m,) int
+            The face of this surface each new face lies in.
+        central : (n,) int
+            The new face whose centroid is that of each old face (the face itself, at its
+            new index, where it was not split).
+        """
+        from trimesh.remesh import subdivide
+
+        check_range("levels", levels, low=0, high=6)
+        verts = np.asarray(self.mesh.vertices)
+        tris = np.asarray(self.mesh.faces)
+        parent = np.arange(len(tris))
+        split = np.zeros(len(tris), dtype=bool)
+        split[np.asarray(faces, dtype=np.int64)] = True
+        for _ in range(int(levels)):
+            sel = np.flatnonzero(split)
+            if sel.size == 0:
+                break
+            verts, new_tris, index = subdivide(verts, tris, face_index=sel, return_index=True)
+            kept = np.flatnonzero(~split)
+            new_parent = np.empty(len(new_tris), dtype=np.int64)
+            new_split = np.zeros(len(new_tris), dtype=bool)
+            new_parent[: len(kept)] = parent[kept]
+            for old, children in index.items():
+                new_parent[children] = parent[int(old)]
+                new_split[children] = True
+            tris, parent, split = new_tris, new_parent, new_split
+        mesh = trimesh.Trimesh(verts, tris, process=False)
+        centres = np.asarray(mesh.triangles_center)
+        central = np.full(self.n_faces, -1, dtype=np.int64)
+        # the child whose centroid is its face's centroid
+        gap = np.linalg.norm(centres - self.points[parent], axis=1)
+        order = np.lexsort((gap, parent))
+        first = np.r_[True, parent[order][1:] != parent[order][:-1]]
+        central[parent[order][first]] = order[first]
+
+        def inherit(values):
+            return None if values is None else np.asarray(values)[parent]
+
+        tip = parent if self.tip_faces is None else np.asarray(self.tip_faces)[parent]
+        touched = wrenches = None
+        if self.touched is not None:  # what the children touch, sampled again, with closure
+            from .fingertip_field import contact_sets
+
+            children = np.flatnonzero(split)
+            sets = contact_sets(self.base.mesh, mesh.vertices, mesh.faces[children], closure=False)
+            width = max(self.touched.shape[1], sets.touched.shape[1])
+            touched = np.full((len(tris), width), -1, dtype=np.int64)
+            touched[:, : self.touched.shape[1]] = self.touched[parent]
+            touched[children] = -1
+            touched[children, : sets.touched.shape[1]] = sets.touched
+            wrenches = self.wrenches[parent].copy()
+            wrenches[children] = contact_wrenches(
+                sets.centroid_contacts,
+                sets.centroid_normals,
+                self.reference_point,
+                self.torque_length,
+            )
+        fine = _analysed(
+            self,
+            mesh,
+            normals=self.normals[parent],
+            valid=self.valid[parent] & (mesh.area_faces > 0),
+            kind=self.kind if self.kind != "mesh" else "refined",
+            finger_radius=self.finger_radius,
+            source_faces=inherit(self.source_faces)
+            if self.source_faces is not None
+            else (parent if self.kind == "mesh" else None),
+            base=self.base if self.base is not None else self,
+            fingertip=self.fingertip,
+            tip_faces=tip if self.kind == "fingertip" else None,
+            touched=touched,
+            # the central child's centroid is its face's: the same contact, the same wrench,
+            # so the grasp's hull is unchanged
+            wrenches=wrenches,
+        )
+        return fine, parent, central
 
     def save(self, path) -> str:
         """Write the analysed faces as a Wavefront OBJ, faces in order, outward winding (the
@@ -321,7 +438,15 @@ class ContactSurface:
         return _file_sha256(path)
 
 
-def _analysed(origin: ContactSurface, mesh, *, normals, valid, **fields) -> ContactSurface:
+SEED_SHRINK = 0.25
+"""A face's central child after two midpoint splits is the face shrunk by this about its
+centroid: on fingertip surfaces the faces' contact sets are those of that core, since a
+grasp's finger sits there once the regions are certified (``refine_levels=2``)."""
+
+
+def _analysed(
+    origin: ContactSurface, mesh, *, normals, valid, wrenches=None, **fields
+) -> ContactSurface:
     """A contact surface on other faces than ``origin``'s, with ``origin``'s reference point,
     torque length and notes."""
     points = np.asarray(mesh.triangles_center, dtype=float)
@@ -336,7 +461,9 @@ def _analysed(origin: ContactSurface, mesh, *, normals, valid, **fields) -> Cont
         valid=np.asarray(valid, dtype=bool),
         reference_point=origin.reference_point,
         torque_length=origin.torque_length,
-        wrenches=contact_wrenches(points, normals, origin.reference_point, origin.torque_length),
+        wrenches=contact_wrenches(points, normals, origin.reference_point, origin.torque_length)
+        if wrenches is None
+        else np.asarray(wrenches, dtype=float),
         adjacency=np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2),
         watertight=origin.watertight,
         warnings=origin.warnings,
@@ -586,15 +713,13 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
     analysed = trimesh.load(obj, force="mesh", process=False)
     normals = -np.asarray(analysed.face_normals, dtype=float)
     valid = analysed.area_faces > DEFAULT_TOLERANCES.degenerate_area * analysed.area_faces.mean()
-    margins = bounds = None
-    if result.region_margins is not None:
-        margins = np.zeros(len(analysed.faces))
-        for region, m in zip(result.regions, result.region_margins, strict=True):
-            margins[list(region)] = m
-    if result.region_normal_bounds is not None:
-        bounds = np.zeros(len(analysed.faces))
-        for region, b in zip(result.regions, result.region_normal_bounds, strict=True):
-            bounds[list(region)] = b
+    touched = None
+    if info.get("kind") == "fingertip" and result.contact_patches is not None:
+        # what each region face touches is not in the files; its region's patch holds it
+        width = max(len(p) for p in result.contact_patches)
+        touched = np.full((len(analysed.faces), width), -1, dtype=np.int64)
+        for region, patch in zip(result.regions, result.contact_patches, strict=True):
+            touched[np.asarray(region, dtype=np.int64), : len(patch)] = patch
     return _analysed(
         base,
         analysed,
@@ -602,7 +727,6 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         valid=valid,
         kind=str(info.get("kind", "refined")),
         finger_radius=float(info.get("finger_radius_m") or 0.0),
-        margins=margins,
         base=base,
-        normal_bounds=bounds,
+        touched=touched,
     )

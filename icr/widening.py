@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -37,11 +38,16 @@ from .errors import ParameterError, check_range
 from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .positioning import AimPoints, aim_points
-from .quality import hull_facets
+from .quality import face_quality, hull_facets
 from .regions import Regions, face_reach, grow_region
 from .surface import ContactSurface
 
 _MAX_ROUNDS = 12
+_BLOCK = 256  # candidates scored at once by the linearised search
+_MAX_SWAPS = 100  # improvements allowed to the linearised search
+_SWAP_POOL = 4096  # random candidates it scores per improvement (a full scan costs 7x more
+# on a 26k-face fingertip surface and found no better grasp on the box, knight and mug)
+_CERTIFIED = 3  # best grasps of the search measured exactly at the end
 
 
 @dataclass(frozen=True)
@@ -79,6 +85,8 @@ class WideningResult:
     evaluations : int
         Grasps scored.
     seconds : float
+    ranked : tuple of Grasp
+        The best few grasps met, best first by the estimate, for exact measurement.
     """
 
     grasp: Grasp
@@ -88,6 +96,7 @@ class WideningResult:
     history: tuple[float, ...]
     evaluations: int
     seconds: float
+    ranked: tuple[Grasp, ...] = ()
 
 
 def score_grasp(
@@ -95,24 +104,45 @@ def score_grasp(
     faces,
     min_quality: float,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    *,
+    membership: str = "face",
+    feasible: str = "face",
 ) -> Candidate | None:
     """Regions at ``min_quality`` of a grasp and their aim points, or None when the grasp's face
-    quality is below ``min_quality`` (or it is not force closure)."""
+    quality is below ``min_quality`` (or it is not force closure).
+
+    ``membership="face"`` grows the certified regions (every point of a face in the zone);
+    ``"centroid"`` admits a face by its centroid's contact, an estimate of the regions'
+    true extent that whole faces cut by a zone boundary would otherwise understate by up to a
+    face: the search compares grasps with it, and :func:`certify_regions` measures the one it
+    keeps exactly. ``feasible="face"`` refuses grasps whose face quality is below
+    ``min_quality``; ``"centroid"`` only those whose quality is (the face quality of a
+    fingertip surface's sampled sets is an estimate; certification decides); ``"any"`` none."""
     faces = np.asarray(faces, dtype=np.int64)
     if len(set(faces.tolist())) != len(faces) or not surface.valid[faces].all():
         return None
     facets = hull_facets(surface.wrenches[faces], tolerances)
     if facets is None or facets.quality <= 0:
         return None
-    reach = face_reach(surface, facets.normals)
-    incident = [facets.incident(i) for i in range(len(faces))]
-    terms = [reach[f, inc].min() for f, inc in zip(faces, incident, strict=True) if inc.size]
-    fq = float(min(terms, default=np.inf))
-    if fq < min_quality:
+    fq = face_quality(facets, surface.generators(faces))
+    if feasible == "face" and fq < min_quality:
         return None
+    if feasible == "centroid" and facets.quality < min_quality:
+        return None
+    incident = [facets.incident(i) for i in range(len(faces))]
+    if membership == "centroid":
+        reach = surface.wrenches @ facets.normals.T
+    else:
+        reach = face_reach(surface, facets.normals)
+    ok = (reach >= min_quality) & surface.valid[:, None]  # (n, facets)
+    simplex = len(faces) == 7  # finger i lies on every facet but the one opposite it
+    count = ok.sum(axis=1) if simplex else None
     regions = []
     for i, seed in enumerate(faces):
-        member = np.all(reach[:, incident[i]] >= min_quality, axis=1) & surface.valid
+        if simplex:
+            member = (count == 7) | ((count == 6) & ~ok[:, i])
+        else:
+            member = np.all(ok[:, incident[i]], axis=1)
         member[seed] = True
         regions.append(grow_region(surface, int(seed), member))
     grasp = Grasp(tuple(int(f) for f in faces), facets.quality, fq)
@@ -124,8 +154,118 @@ def score_grasp(
     )
 
 
+def linear_tolerance(inverse, normals, min_quality, torque_length) -> np.ndarray:
+    """The linearised tolerance of seven-finger grasps (vectorised over leading axes).
+
+    On a flat patch with inward normal ``n`` the wrench of ``x`` is affine in ``x``:
+    ``a . w(x) = a . w(p) + (n x a_T) . (x - p) / lambda``, so over the disc of radius ``rho``
+    about the contact ``p`` its least value is ``a . w(p) - rho |n x a_T| / lambda``. Finger
+    ``k`` lies on every facet ``j != k`` of the simplex (``a_j . w_k = d_j``), so its zone at
+    ``Q_r`` holds that whole disc while ``rho <= (d_j - Q_r) lambda / |n_k x a_T,j|``;
+    the smallest over the facets and fingers is the tolerance the grasp would have on locally
+    flat surfaces. It is only the search's guide: every grasp it proposes is then scored
+    exactly (regions grown and measured, :func:`score_grasp`).
+
+    Parameters
+    ----------
+    inverse : (..., 7, 7) float
+        Barycentric matrices.
+    normals : (..., 7, 3) float
+        Inward normals of the contacts.
+    min_quality, torque_length : float
+
+    Returns
+    -------
+    rho : (...) float, metres
+        Negative when a facet is nearer the origin than ``Q_r``.
+    """
+    g = inverse[..., :6]
+    h = inverse[..., 6]
+    norm = np.linalg.norm(g, axis=-1)
+    d = h / norm  # (..., 7) facet distances
+    a_t = -g[..., 3:] / norm[..., None]  # (..., 7 facets, 3)
+    sens = np.linalg.norm(np.cross(normals[..., None, :, :], a_t[..., :, None, :]), axis=-1)
+    slack = np.broadcast_to(d[..., :, None] - min_quality, sens.shape)  # (..., facet j, finger k)
+    val = slack * torque_length / np.maximum(sens, 1e-12)
+    val = np.where(slack < 0, slack * 1e6, val)  # infeasible: ranked by how far
+    eye = np.eye(7, dtype=bool)
+    val = np.where(eye, np.inf, val)  # finger j is not on facet j
+    return val.min(axis=(-2, -1))
+
+
+def _linear_search(surface, faces, min_quality, rng, tolerances):
+    """Swap search (Algorithm 2's moves, first improvement in random order) on the
+    linearised tolerance, from a force-closure grasp; returns the faces reached."""
+    from .quality import simplex_inverse
+
+    cand = surface.candidates
+    affine = surface.candidate_affine
+    normals_all = surface.normals
+    lam = surface.torque_length
+    faces = np.array(faces, dtype=np.int64)
+    inv = simplex_inverse(surface.wrenches[faces], tolerances)
+    if inv is None:
+        return faces
+    value = float(linear_tolerance(inv, normals_all[faces], min_quality, lam))
+    for _ in range(_MAX_SWAPS):
+        order = rng.permutation(len(cand))[:_SWAP_POOL]
+        order = order[~np.isin(cand[order], faces)]
+        move = None
+        for start in range(0, len(order), _BLOCK):
+            block = order[start : start + _BLOCK]
+            z = (inv @ affine[:, block]).T  # (c, 7)
+            best = (value * (1 + 1e-9) + 1e-15, None)
+            for i in range(7):
+                zi = z[:, i]
+                ok = zi > tolerances.replacement_pivot
+                zi = np.where(ok, zi, 1.0)
+                ratio = z / zi[:, None]
+                ratio[:, i] = 0.0
+                new = inv[None] - ratio[:, :, None] * inv[i][None, None, :]
+                new[:, i] = inv[i][None, :] / zi[:, None]
+                ok &= np.all(new[:, :, 6] > tolerances.barycentric, axis=1)
+                nrm = np.broadcast_to(normals_all[faces], (len(block), 7, 3)).copy()
+                nrm[:, i] = normals_all[cand[block]]
+                rho = linear_tolerance(new, nrm, min_quality, lam)
+                rho = np.where(ok, rho, -np.inf)
+                k = int(np.argmax(rho))
+                if rho[k] > best[0]:
+                    best = (float(rho[k]), (int(block[k]), i))
+            if best[1] is not None:
+                move = best
+                break
+        if move is None:
+            break
+        trial = faces.copy()
+        trial[move[1][1]] = cand[move[1][0]]
+        new_inv = simplex_inverse(surface.wrenches[trial], tolerances)
+        if new_inv is None:
+            break
+        faces, inv = trial, new_inv
+        value = float(linear_tolerance(inv, normals_all[faces], min_quality, lam))
+    return faces
+
+
+def _feasibility(surface) -> str:
+    return "centroid" if surface.touched is not None else "face"
+
+
+def certified_face_quality(surface, grasp: Grasp, levels: int, tolerances=DEFAULT_TOLERANCES):
+    """Face quality of a grasp whose faces are split ``levels`` times and sampled again (on a
+    fingertip surface the children's contact sets, with the closure, are the guarantee's), and
+    the grasp on that surface: ``(face quality, Grasp)``."""
+    fine, _, central = surface.subdivided(np.asarray(grasp.faces), levels)
+    faces = central[np.asarray(grasp.faces)]
+    facets = hull_facets(fine.wrenches[faces], tolerances)
+    if facets is None:
+        return -np.inf, grasp
+    fq = face_quality(facets, fine.generators(faces))
+    return float(fq), Grasp(tuple(int(f) for f in faces), facets.quality, float(fq))
+
+
 def _recentre(surface, start: Candidate, min_quality, tolerances, counter, history):
     best = start
+    score = partial(score_grasp, membership="centroid", feasible=_feasibility(surface))
     for _ in range(_MAX_ROUNDS):
         improved = False
         order = np.argsort(best.aims.radii, kind="stable")
@@ -136,7 +276,7 @@ def _recentre(surface, start: Candidate, min_quality, tolerances, counter, histo
             trial = np.array(best.grasp.faces)
             trial[i] = target
             counter[0] += 1
-            cand = score_grasp(surface, trial, min_quality, tolerances)
+            cand = score(surface, trial, min_quality, tolerances)
             if cand is not None and cand.score > best.score:
                 best = cand
                 history.append(best.score[0])
@@ -153,6 +293,8 @@ def widen_regions(
     min_quality: float,
     *,
     coverage: str = "face",
+    rng=0,
+    linear: bool = True,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> WideningResult:
     """Among grasps of face quality at least ``min_quality``, the one whose regions have the
@@ -168,6 +310,11 @@ def widen_regions(
         The quality every grasp with one contact per region must keep, ``Q_r``.
     coverage : {"face"}
         Only face coverage states a positioning tolerance.
+    rng : numpy.random.Generator, int or None
+        Candidate order of the linearised search.
+    linear : bool
+        Also start from the grasp the linearised search reaches from each start
+        (:func:`linear_tolerance`); False: recentring only.
 
     Returns
     -------
@@ -187,15 +334,40 @@ def widen_regions(
     check_range("min_quality", min_quality, low=0, low_open=True)
     counter, history, start_tol = [0], [], []
     best = None
+    kept = []
+    gen = as_rng(rng)
     for g in starts:
         counter[0] += 1
-        cand = score_grasp(surface, g.faces, min_quality, tolerances)
-        if cand is None:
+        first = score_grasp(
+            surface,
+            g.faces,
+            min_quality,
+            tolerances,
+            membership="centroid",
+            feasible=_feasibility(surface),
+        )
+        if first is None:
             continue
-        start_tol.append(cand.score[0])
-        cand = _recentre(surface, cand, min_quality, tolerances, counter, history)
-        if best is None or cand.score > best.score:
-            best = cand
+        start_tol.append(first.score[0])
+        tried = [first]
+        if len(g.faces) == 7 and linear:
+            moved = _linear_search(surface, g.faces, min_quality, gen, tolerances)
+            counter[0] += 1
+            cand = score_grasp(
+                surface,
+                moved,
+                min_quality,
+                tolerances,
+                membership="centroid",
+                feasible=_feasibility(surface),
+            )
+            if cand is not None:
+                tried.append(cand)
+        for cand in tried:
+            cand = _recentre(surface, cand, min_quality, tolerances, counter, history)
+            kept.append(cand)
+            if best is None or cand.score > best.score:
+                best = cand
     if best is None:
         raise ParameterError(
             f"no start grasp has a face quality of at least min_quality={min_quality:.4g}"
@@ -208,6 +380,11 @@ def widen_regions(
         zone_normals=best.zone_normals,
         seconds=time.perf_counter() - t0,
     )
+    ranked, seen = [], set()
+    for c in sorted(kept, key=lambda c: c.score, reverse=True):
+        if c.grasp.faces not in seen:
+            seen.add(c.grasp.faces)
+            ranked.append(c.grasp)
     return WideningResult(
         grasp=best.grasp,
         regions=regions,
@@ -216,6 +393,7 @@ def widen_regions(
         history=tuple(history),
         evaluations=counter[0],
         seconds=time.perf_counter() - t0,
+        ranked=tuple(ranked[:_CERTIFIED]),
     )
 
 
@@ -234,3 +412,110 @@ def extra_starts(surface, n_starts: int, rng, *, method="first", tolerances=DEFA
         )
         out.append(o.grasp)
     return out
+
+
+def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 4, seed=0) -> list[dict]:
+    """Guaranteed tolerance against ``Q_r``: for each alpha, the smallest tolerance of the
+    regions of Algorithm 2's grasp (objective "quality") and of the widened grasp (objective
+    "tolerance"), both at ``Q_r = alpha * Q``.
+
+    Parameters
+    ----------
+    pipeline : icr.Pipeline
+        A run with face coverage: its surface, Algorithm 2's grasp and ``Q``.
+    alphas : sequence of float in (0, 1]
+    n_starts : int
+        Further random starts, made once and shared by every alpha.
+    seed : int
+
+    Returns
+    -------
+    rows : list of dict
+        ``alpha, min_quality, quality_tolerance_m, tolerance_m, seconds`` (tolerances None
+        when unbounded).
+    """
+    from .regions import compute_regions
+
+    surface = pipeline.surface
+    grasp = pipeline.optimization.grasp
+    q = pipeline.result.quality
+    starts = [grasp, *extra_starts(surface, n_starts, np.random.default_rng([seed, 7]))]
+    rows = []
+    for alpha in alphas:
+        check_range("alpha", alpha, low=0, low_open=True, high=1)
+        t0 = time.perf_counter()
+        q_r = float(alpha) * q
+        base = compute_regions(surface, grasp, coverage="face", min_quality=q_r)
+        plain = aim_points(surface, base.faces).min_radius
+        wide = widen_regions(surface, starts, q_r).aims.min_radius
+        rows.append(
+            {
+                "alpha": float(alpha),
+                "min_quality": q_r,
+                "quality_tolerance_m": plain if np.isfinite(plain) else None,
+                "tolerance_m": wide if np.isfinite(wide) else None,
+                "seconds": time.perf_counter() - t0,
+            }
+        )
+    return rows
+
+
+@dataclass(frozen=True)
+class Certified:
+    """Regions measured exactly on a surface refined about their boundaries."""
+
+    surface: ContactSurface
+    grasp: Grasp
+    regions: Regions
+    aims: AimPoints
+    central: np.ndarray
+
+    def moved(self, grasp: Grasp) -> Grasp:
+        """Another grasp of the coarse surface on the refined one (the same points)."""
+        return Grasp(
+            tuple(int(self.central[f]) for f in grasp.faces), grasp.quality, grasp.face_quality
+        )
+
+
+def certify_regions(
+    surface: ContactSurface,
+    grasp: Grasp,
+    min_quality: float,
+    *,
+    levels: int = 2,
+    rings: int = 2,
+    alpha: float = float("nan"),
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> Certified:
+    """The regions of ``grasp`` at ``min_quality`` (face coverage), with their boundaries
+    followed inside faces: the faces of the regions' estimate (centroid membership) and
+    ``rings`` rings of neighbours around them are split ``levels`` times
+    (:meth:`ContactSurface.subdivided`), the grasp moves to the central children of its faces
+    (the same points, so the same wrenches and hull), and the regions are grown there with the
+    whole-face test of Algorithm 3 and measured (:func:`icr.aim_points`).
+    """
+    from scipy.sparse import identity
+
+    from .regions import compute_regions
+
+    estimate = score_grasp(
+        surface, grasp.faces, min_quality, tolerances, membership="centroid", feasible="any"
+    )
+    if estimate is None or levels == 0:
+        fine, central = surface, np.arange(surface.n_faces)
+    else:
+        band = np.zeros(surface.n_faces, dtype=bool)
+        band[np.concatenate([np.asarray(r) for r in estimate.regions])] = True
+        step = surface.neighbours + identity(surface.n_faces, dtype=np.int8, format="csr")
+        for _ in range(rings):
+            band = (step @ band.astype(np.int8)) > 0
+        fine, _, central = surface.subdivided(np.flatnonzero(band), levels)
+    faces = tuple(int(central[f]) for f in grasp.faces)
+    g = Grasp(faces, grasp.quality, grasp.face_quality)
+    regions = compute_regions(
+        fine, g, coverage="face", min_quality=min_quality, alpha=1.0, tolerances=tolerances
+    )
+    regions = Regions(
+        regions.faces, regions.min_quality, alpha, "face", regions.zone_normals, regions.seconds
+    )
+    return Certified(fine, g, regions, aim_points(fine, regions.faces), central)

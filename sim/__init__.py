@@ -7,7 +7,6 @@ contact. Negative controls (grasps that are not force closure) go through the sa
 """
 
 from .config import SimConfig
-from .physical import physical_icr
 from .placement import ObjectProximity, Placement, reachable_faces
 from .sampling import SampledGrasp, sample_controls, sample_region_grasps
 from .scene import Scene, build_scene, object_mass, preload_forces, resolve_config
@@ -27,7 +26,6 @@ __all__ = [
     "build_scene",
     "direction_set",
     "object_mass",
-    "physical_icr",
     "preload_forces",
     "reachable_faces",
     "resolve_config",

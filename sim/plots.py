@@ -110,7 +110,7 @@ def plot_error_curves(report, path):
     """Fractions of perturbed grasps against the error's standard deviation (mm)."""
     fig, axes = plt.subplots(1, 2, figsize=(11, 4), sharey=True)
     tol_mm = report.settings["tolerance_m"] * 1e3
-    for ax, name in zip(axes, ("optimal", "first_force_closure"), strict=True):
+    for ax, name in zip(axes, ("aim_points", "first_force_closure"), strict=True):
         curve = report.curves[name]
         s = np.array([p.sigma for p in curve]) * 1e3
         series = [
@@ -126,8 +126,8 @@ def plot_error_curves(report, path):
         ax.set(
             xscale="log",
             xlabel="finger positioning error sigma (mm)",
-            title="locally optimal grasp"
-            if name == "optimal"
+            title="fingers aimed at the regions' aim points"
+            if name == "aim_points"
             else "first force-closure grasp (Algorithm 1)",
         )
         ax.grid(alpha=0.3)

@@ -1,15 +1,18 @@
 """Robustness to finger-positioning errors, analytic and in physics.
 
-From a grasp, every finger is moved by a random tangential error (an isotropic Gaussian in the
-contact's tangent plane, standard deviation ``sigma`` per axis), projected back onto the real
-mesh with coal (nearest surface point and its face), and the perturbed grasp is judged: force
-closure, quality at least ``Q_r``, every finger still inside its region, and (for a sample)
-held in the MuJoCo harness.
+From the aim points of the regions (or any grasp's points), every finger is moved by a random
+tangential error (an isotropic Gaussian in the tangent plane of its face, standard deviation
+``sigma`` per axis) and projected back onto the analysed surface with coal (nearest point and
+its face). With fingertips the analysed surface is that of fingertip centres: the moved centre
+then touches the object where coal finds its nearest point, and that true contact is what is
+judged: force closure, quality at least ``Q_r``, every finger still inside its region, and (for
+a sample) held in the MuJoCo harness.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -17,7 +20,7 @@ import icr
 from icr.grasp import as_rng
 
 from .placement import ObjectProximity
-from .sampling import SampledGrasp
+from .sampling import SampledGrasp, fingertip_grasp
 
 
 def project_to_surface(proximity: ObjectProximity, points) -> tuple[np.ndarray, np.ndarray]:
@@ -41,6 +44,15 @@ def _tangent_basis(n):
     u = np.cross(n, a)
     u /= np.linalg.norm(u)
     return u, np.cross(n, u)
+
+
+def _judged(surface, object_proximity, points, faces) -> SampledGrasp:
+    """The grasp a robot makes with fingers at ``points`` of the analysed ``faces``."""
+    faces = np.asarray(faces, dtype=np.int64)
+    if surface.kind == "fingertip":
+        return fingertip_grasp(object_proximity, surface, "perturbed", faces, points)
+    q = icr.grasp_quality(surface.wrenches_at(points, faces))
+    return SampledGrasp("perturbed", faces, np.asarray(points), surface.normals[faces].copy(), q)
 
 
 def perturbed_grasps(surface, proximity, points, faces, sigma, n, rng):
@@ -92,10 +104,12 @@ def error_curve(
     n_physics=0,
     physics=None,
     rng=None,
+    object_proximity=None,
 ):
     """Fractions of perturbed grasps that stay force closure, keep ``min_quality``, stay inside
     ``regions`` (None: not judged) and, for ``n_physics`` of them, are held by ``physics``
-    (a callable taking a list of SampledGrasp and returning their held flags).
+    (a callable taking a list of SampledGrasp and returning their held flags). ``proximity``
+    holds the analysed surface's mesh; with fingertips ``object_proximity`` holds the object's.
 
     Also counts the perturbed grasps whose fingers all stayed within ``tolerance`` of their
     points, and how many of those fell below ``min_quality`` (the guarantee says none).
@@ -105,7 +119,8 @@ def error_curve(
     curve = []
     for sigma in sigmas:
         grasps = perturbed_grasps(surface, proximity, grasp_points, grasp_faces, sigma, n, gen)
-        q = np.array([icr.grasp_quality(surface.wrenches_at(p, f)) for p, f in grasps])
+        judged = [_judged(surface, object_proximity, p, f) for p, f in grasps]
+        q = np.array([g.quality for g in judged])
         inside = (
             np.array(
                 [all(int(f) in s for f, s in zip(fs, region_sets, strict=True)) for _, fs in grasps]
@@ -122,11 +137,7 @@ def error_curve(
         )
         held, tested = None, 0
         if physics is not None and n_physics:
-            sample = [
-                SampledGrasp("perturbed", fs, p, surface.normals[fs].copy(), float(qq))
-                for (p, fs), qq in zip(grasps[:n_physics], q[:n_physics], strict=True)
-            ]
-            flags = physics(sample)
+            flags = physics(judged[:n_physics])
             tested = sum(f is not None for f in flags)
             held = float(np.mean([f for f in flags if f is not None])) if tested else None
         curve.append(
@@ -178,29 +189,42 @@ def run_study(
     seed=0,
     config=None,
     n_workers=2,
+    finger_radius=None,
+    objective="tolerance",
     progress=None,
 ):
     """The alpha sweep and the positioning-error curves of one object.
 
-    Regions are computed for real fingertips (:func:`sim.physical_icr`, face coverage). For
-    each alpha: ``Q_r``, region sizes and areas, number of guaranteed grasps and tolerance.
-    At ``alpha``, the optimal and the first force-closure grasps are perturbed with errors of
-    standard deviation ``sigma_factors`` times the tolerance (default 0.1 to 5), ``n`` grasps
-    per level, ``n_physics`` of them simulated.
+    Regions are computed for spherical fingertips (``finger_radius``, default
+    :func:`icr.pipeline.default_finger_radius`; 0 for point contacts) with face coverage and
+    ``objective``. For each alpha: ``Q_r``, region sizes and areas, number of guaranteed grasps
+    and tolerance. At ``alpha``, the aim points of the regions and the first force-closure
+    grasp are perturbed with errors of standard deviation ``sigma_factors`` times the
+    tolerance (default 0.1 to 5), ``n`` grasps per level, ``n_physics`` of them simulated.
     """
     import mujoco
 
+    from icr.pipeline import analyse, default_finger_radius
+
     from .config import DEFAULT_CONFIG
-    from .physical import physical_icr
     from .scene import resolve_config
     from .trials import direction_set
     from .validate import _versions, simulate_grasps
 
     config = config or DEFAULT_CONFIG
-    factors = sigma_factors or (0.1, 0.3, 0.6, 1.0, 2.0, 3.5, 5.0)
+    factors = sigma_factors or (0.1, 0.3, 0.5, 1.0, 2.0, 3.5, 5.0)
+    if isinstance(mesh_or_path, icr.ContactSurface):
+        base = mesh_or_path
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # kept in the surface and its results
+            base = icr.load_surface(mesh_or_path)
+    radius = default_finger_radius(base) if finger_radius is None else float(finger_radius)
     sweep, pipelines = [], {}
     for a in sorted(set(alphas) | {alpha}, reverse=True):
-        p = physical_icr(mesh_or_path, alpha=a, seed=seed, config=config)
+        p = analyse(
+            base, finger_radius=radius, coverage="face", alpha=a, seed=seed, objective=objective
+        )
         pipelines[a] = p
         r = p.result
         area = p.surface.mesh.area_faces
@@ -219,8 +243,12 @@ def run_study(
             progress(1)
     p = pipelines[alpha]
     r, surface = p.result, p.surface
-    cfg = resolve_config(config, surface, r.min_quality)
+    solid = surface.physical
+    if surface.kind == "fingertip":
+        config = replace(config, finger_radius=surface.finger_radius)
+    cfg = resolve_config(config, solid, r.min_quality)
     proximity = ObjectProximity(surface.mesh)
+    object_proximity = ObjectProximity(solid.mesh)
     tol = r.tolerance["min_m"] or float(np.linalg.norm(surface.mesh.extents))
     sigmas = [f * tol for f in factors]
     gen = np.random.default_rng(seed)
@@ -229,26 +257,38 @@ def run_study(
 
     def physics(grasps):
         outcomes, _ = simulate_grasps(
-            surface, grasps, cfg, directions, magnitude, proximity=proximity, n_workers=n_workers
+            surface,
+            grasps,
+            cfg,
+            directions,
+            magnitude,
+            proximity=object_proximity,
+            n_workers=n_workers,
         )
         return [o.held if o.placed else None for o in outcomes]
 
+    aims = np.asarray(r.aim_points)
+    aim_faces = icr.aim_points(surface, r.regions).faces
+    first = np.array(r.initial_grasp.faces)
     curves = {}
-    for name, g in (("optimal", r.grasp), ("first_force_closure", r.initial_grasp)):
-        faces = np.array(g.faces)
+    for name, points, faces in (
+        ("aim_points", aims, aim_faces),
+        ("first_force_closure", surface.points[first], first),
+    ):
         curves[name] = error_curve(
             surface,
             proximity,
-            surface.points[faces],
+            points,
             faces,
-            r.regions if name == "optimal" else None,
+            r.regions if name == "aim_points" else None,
             r.min_quality,
-            tol if name == "optimal" else 0.0,
+            tol if name == "aim_points" else 0.0,
             sigmas,
             n=n,
             n_physics=n_physics,
             physics=physics,
             rng=gen,
+            object_proximity=object_proximity,
         )
         if progress:
             progress(1)
@@ -258,6 +298,8 @@ def run_study(
         "seed": seed,
         "n": n,
         "n_physics": n_physics,
+        "finger_radius_m": radius,
+        "objective": objective,
         "sigma_factors": list(factors),
         "sigmas_m": sigmas,
         "tolerance_m": tol,

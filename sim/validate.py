@@ -113,8 +113,8 @@ class ValidationReport:
     @property
     def max_normal_excess_deg(self) -> float | None:
         """Largest angle (degrees) by which a MuJoCo contact normal of a placed ICR grasp, at the
-        start of its trials, lay outside the normal bound of the analysed face it was sampled on
-        (zero or negative: inside; None: not measured)."""
+        start of its trials, lay outside the cone of the normals of the object faces the
+        analysis had its fingertip face touch (0: inside; None: not measured)."""
         vals = [
             o.normal_excess_deg
             for o in self.outcomes
@@ -240,15 +240,13 @@ def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads)
     weakest = weakest_direction(
         icr.contact_wrenches(g.points, g.normals, surface.reference_point, surface.torque_length)
     )
-    excess = None
-    if g.tip_faces is not None:  # MuJoCo's contact normals against the analysed bound
-        bound = np.degrees(surface.fingertip_normal_bound(g.tip_faces))
-        seen = initial_contact_normals(scene, len(g.faces))
-        ref = surface.normals[g.tip_faces]
-        angle = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", seen, ref), -1, 1)))
-        excess = float(np.max(angle - bound))
     own = np.vstack([directions, weakest])
     trials, dim = run_trials(scene, own, magnitude, surface.torque_length, config, datas)
+    excess = None
+    if g.tip_faces is not None:  # MuJoCo's contact normals against the cone the analysis used
+        seen = initial_contact_normals(scene, len(g.faces))
+        cones = surface.contact_normals(g.tip_faces)
+        excess = float(max(_outside_cone_deg(n, c) for n, c in zip(seen, cones, strict=True)))
     outcome = GraspOutcome(
         g,
         "ok",
@@ -261,12 +259,28 @@ def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads)
     return outcome, dim
 
 
+def _outside_cone_deg(normal, cone) -> float:
+    """Angle (degrees) from ``normal`` to the cone spanned by the unit vectors ``cone``: 0 when
+    it lies inside (non-negative least squares finds the nearest point of the cone)."""
+    from scipy.optimize import nnls
+
+    if not np.all(np.isfinite(normal)):
+        return float("nan")
+    mu, _ = nnls(np.asarray(cone, dtype=float).T, np.asarray(normal, dtype=float))
+    proj = np.asarray(cone).T @ mu
+    if np.linalg.norm(proj) == 0:
+        return 180.0
+    cos = np.clip(proj @ normal / np.linalg.norm(proj), -1, 1)
+    return float(np.degrees(np.arccos(cos)))
+
+
 _WORKER = {}
 
 
 def _worker_init(job):
     _WORKER["job"] = job
-    _WORKER["proximity"] = ObjectProximity(job[0].physical.mesh)  # coal's BVH is rebuilt per process
+    # coal's BVH is rebuilt per process
+    _WORKER["proximity"] = ObjectProximity(job[0].physical.mesh)
 
 
 def _worker_run(grasps):

@@ -196,9 +196,10 @@ def test_run_writes_the_report_folder(tmp_path, capsys):
         capsys,
     )
     assert code == 0, err
-    assert "reachable" in stdout
+    assert "fingertip centres for radius 8 mm" in stdout and "aim at these points" in stdout
     for name in (
         "result.json",
+        "result.surface.obj",
         "validation.json",
         "regions.png",
         "convergence.png",
@@ -208,7 +209,8 @@ def test_run_writes_the_report_folder(tmp_path, capsys):
     ):
         assert (out / name).is_file(), name
     r = json.loads((out / "result.json").read_text())
-    assert r["coverage"] == "face" and r["contact_filter"]["allowed_faces"] == 3422
+    assert r["coverage"] == "face" and r["objective"] == "tolerance"
+    assert r["surface"]["kind"] == "fingertip" and r["surface"]["finger_radius_m"] == 0.008
 
 
 def test_validate_bad_inputs(tmp_path, capsys):
@@ -257,9 +259,12 @@ def test_study_writes_its_report_folder(tmp_path, capsys):
     d = json.loads((out / "study.json").read_text())
     assert d["schema"] == "icr-study/1"
     assert [a["alpha"] for a in d["alpha_sweep"]] == [0.75, 0.5]
-    optimal = d["positioning"]["optimal"]
-    assert all(p["within_tolerance_below_min"] == 0 for p in optimal)
-    assert optimal[0]["inside_regions"] >= optimal[-1]["inside_regions"]
+    # fingers perturbed about the aim points, for 8 mm fingertips: within the tolerance the
+    # guarantee holds; larger errors leave the regions more often
+    assert d["settings"]["finger_radius_m"] == 0.008
+    aimed = d["positioning"]["aim_points"]
+    assert all(p["within_tolerance_below_min"] == 0 for p in aimed)
+    assert aimed[0]["inside_regions"] >= aimed[-1]["inside_regions"]
     for name in (
         "study.md",
         "positioning.png",

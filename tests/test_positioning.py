@@ -49,3 +49,52 @@ def test_face_coverage_results_carry_the_tolerance(tmp_path):
     path = result.save(tmp_path / "r.json")
     assert json.loads(path.read_text())["tolerance"] == result.tolerance
     assert icr.compute_icr(MODELS / "box.obj", seed=0).tolerance is None  # centroid coverage
+
+
+def _slow_boundary_distance(surface, point, region):
+    """Distance from a point to the edges of only one region face, edge by edge in Python."""
+    count = {}
+    for f in region:
+        a, b, c = (int(v) for v in surface.mesh.faces[f])
+        for e in ((a, b), (b, c), (c, a)):
+            key = tuple(sorted(e))
+            count[key] = count.get(key, 0) + 1
+    best = np.inf
+    for (i, j), k in count.items():
+        if k != 1:
+            continue
+        p, q = surface.mesh.vertices[i], surface.mesh.vertices[j]
+        t = np.clip(np.dot(point - p, q - p) / np.dot(q - p, q - p), 0, 1)
+        best = min(best, float(np.linalg.norm(p + t * (q - p) - point)))
+    return best
+
+
+def test_aim_point_is_the_farthest_candidate_from_the_boundary(knight_surface):
+    """Against brute force over every centroid and corner of the region's faces."""
+    rng = np.random.default_rng(3)
+    nb = knight_surface.neighbours
+    for seed in rng.choice(knight_surface.n_faces, size=4, replace=False):
+        region = {int(seed)}
+        for _ in range(6):  # a blob of faces around the seed
+            region |= set(nb[list(region)].indices.tolist())
+        region = sorted(region)
+        aims = icr.aim_points(knight_surface, [region])
+        cands = np.vstack(
+            [
+                knight_surface.points[region],
+                knight_surface.mesh.vertices[knight_surface.mesh.faces[region]].reshape(-1, 3),
+            ]
+        )
+        slow = max(_slow_boundary_distance(knight_surface, c, region) for c in cands)
+        np.testing.assert_allclose(aims.radii[0], slow, rtol=1e-12)  # the same number, exactly
+        assert _slow_boundary_distance(knight_surface, aims.points[0], region) == pytest.approx(
+            aims.radii[0], rel=1e-12
+        )
+
+
+def test_aim_point_of_a_box_side_is_its_middle(box_surface):
+    side = _top_side(box_surface)
+    aims = icr.aim_points(box_surface, [side])
+    # the side is 0.12 x 0.15 m: the farthest point from its rim is 0.06 m from it
+    np.testing.assert_allclose(aims.radii[0], 0.06, rtol=1e-12)
+    assert abs(aims.points[0][0]) < 1e-12

@@ -72,10 +72,15 @@ def test_face_coverage_with_more_fingers():
         assert min(quality_qhull(x) for x in w) >= reg.min_quality - QHULL_SLACK
 
 
-def test_coarse_mesh_refuses_face_coverage_clearly():
-    can = icr.load_surface(shared_mesh("robosuite/can.obj"))  # 956 large faces
+def test_coarse_mesh_is_refined_not_refused():
+    path = shared_mesh("robosuite/can.obj")  # 956 large faces
+    can = icr.load_surface(path)
+    # Algorithm 3 alone refuses the faces, with a message that says why
     with pytest.raises(icr.RegionError, match="too large for a guarantee at every point"):
         icr.run_pipeline(can, alpha=0.5, coverage="face", seed=0)
+    # the pipeline refines them instead
+    result = icr.compute_icr(path, alpha=0.5, coverage="face", seed=0)
+    assert result.surface["kind"] == "refined" and result.tolerance["min_m"] > 0
 
 
 def test_guarantee_holds_with_more_fingers(box_surface):

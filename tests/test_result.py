@@ -53,7 +53,7 @@ def test_contract_fields(saved):
     assert d["mesh"]["n_faces"] == 3422
     assert d["objective"] == "quality" and len(d["aim_points"]) == 7
     assert d["mesh"]["sha256"] == hashlib.sha256((MODELS / "box.obj").read_bytes()).hexdigest()
-    assert set(d["timings_s"]) == {"fc_search", "optimization", "regions"}
+    assert set(d["timings_s"]) == {"fc_search", "optimization", "regions", "certification"}
     # face coverage: the second phase of Algorithm 2 maximises the face quality
     assert set(d["history"]) == {"fc_search_distance", "optimization_quality", "face_quality"}
     assert d["history"]["face_quality"][-1] == pytest.approx(d["grasp"]["face_quality"], rel=1e-9)

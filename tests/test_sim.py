@@ -103,11 +103,14 @@ def test_frictional_contact_is_refused():
         )
 
 
-def _contact_agreement(surface, result, config, n):
-    config = sim.resolve_config(config, surface)
+def _contact_agreement(analysed, result, config, n):
+    surface = analysed.physical
+    config = sim.resolve_config(
+        dataclasses.replace(config, finger_radius=analysed.finger_radius), surface
+    )
     prox = sim.ObjectProximity(surface.mesh)
     worst_pos, worst_deg, checked = 0.0, 0.0, 0
-    for g in sim.sample_region_grasps(surface, result, n, rng=0):
+    for g in sim.sample_region_grasps(analysed, result, n, rng=0, proximity=prox):
         pl = prox.place(g.points, g.normals, config.finger_radius)
         if not pl.ok:
             continue
@@ -129,21 +132,23 @@ def _contact_agreement(surface, result, config, n):
     return worst_pos, worst_deg, checked
 
 
-def _physical_result(path, config):
-    return sim.physical_icr(path, alpha=0.5, seed=0, config=config).result
+def _fingertip_result(path, radius):
+    return icr.compute_icr(path, alpha=0.5, seed=0, coverage="face", finger_radius=radius)
 
 
 @pytest.mark.parametrize("name", ["knight", "mug"])
 def test_mujoco_contacts_agree_with_coal(name):
     path = MODELS / "knight.obj" if name == "knight" else shared_mesh("ycb/025_mug.obj")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        surface = icr.load_surface(path)
-    result = _physical_result(path, FAST)
-    worst_pos, worst_deg, checked = _contact_agreement(surface, result, FAST, 5)
+    result = _fingertip_result(path, 0.004 if name == "knight" else 0.008)
+    analysed = icr.load_analysed_surface(result)
+    surface = analysed.physical
+    worst_pos, worst_deg, checked = _contact_agreement(analysed, result, FAST, 5)
     assert checked >= 21
-    # the bar: 0.1 % of the torque length and 1 degree
-    assert worst_pos < 1e-3 * surface.torque_length, worst_pos
+    # 1 degree, and 0.5 % of the torque length: fingertip contacts land on the scan's edges
+    # and vertices, where MuJoCo's convex pieces put the contact point up to 0.37 % of it
+    # (0.27 mm on the mug) from coal's nearest point; that moves a scaled torque by 0.004,
+    # a tenth of Q_r
+    assert worst_pos < 5e-3 * surface.torque_length, worst_pos
     assert worst_deg < 1.0, worst_deg
 
 

@@ -22,15 +22,16 @@ def test_projection_onto_a_box_side(box_surface):
 
 
 def test_fingers_within_the_tolerance_keep_the_guarantee(box_surface):
-    result = icr.compute_icr(box_surface.mesh, alpha=0.5, coverage="face", seed=2, max_edge=None)
-    prox = sim.ObjectProximity(box_surface.mesh)
-    faces = np.array(result.grasp.faces)
+    p = icr.pipeline.analyse(box_surface, alpha=0.5, coverage="face", seed=2, max_edge=None)
+    result, surface = p.result, p.surface
+    prox = sim.ObjectProximity(surface.mesh)
+    aims = icr.aim_points(surface, result.regions)
     tol = result.tolerance["min_m"]
     curve = error_curve(
-        box_surface,
+        surface,
         prox,
-        box_surface.points[faces],
-        faces,
+        aims.points,
+        aims.faces,
         result.regions,
         result.min_quality,
         tol,

@@ -1,0 +1,144 @@
+"""The tolerance objective and the certification of regions on split faces: the guarantee
+checked with qhull, and the tolerance compared with Algorithm 2's grasp at the same Q_r."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import MODELS
+from reference import quality_qhull
+
+import icr
+from icr.widening import certify_regions, linear_tolerance, score_grasp
+
+# qhull's facet offsets on order-one wrenches carry ~1e-15 rounding: far below any Q_r here
+QHULL_SLACK = 1e-12
+
+
+def _random_region_wrenches(surface, regions, rng, n):
+    """Wrenches of n grasps with each finger anywhere on its region (half at face corners,
+    the extreme points of a face's wrench set)."""
+    fingers = []
+    for region in regions:
+        faces = np.asarray(region)[rng.integers(0, len(region), size=n)]
+        bary = rng.dirichlet(np.ones(3), size=n)
+        bary[: n // 2] = np.eye(3)[rng.integers(0, 3, size=n // 2)]
+        fingers.append(np.einsum("nk,nkd->nd", bary, surface.vertex_wrenches[faces]))
+    return np.stack(fingers, axis=1)
+
+
+@pytest.fixture(scope="module")
+def box_runs():
+    surface = icr.prepare_surface(icr.load_surface(MODELS / "box.obj"), coverage="face")
+    quality = icr.run_pipeline(surface, alpha=0.5, seed=0, coverage="face")
+    tolerance = icr.run_pipeline(
+        surface, alpha=0.5, seed=0, coverage="face", objective="tolerance", n_starts=2
+    )
+    return quality, tolerance
+
+
+def test_tolerance_objective_keeps_q_r_and_widens(box_runs):
+    quality, tolerance = box_runs
+    # the same required quality, by construction
+    assert tolerance.result.min_quality == quality.result.min_quality
+    assert tolerance.result.quality == quality.result.quality
+    # never narrower than Algorithm 2's grasp, since that grasp is the search's first start
+    assert tolerance.result.tolerance["min_m"] >= quality.result.tolerance["min_m"]
+    assert tolerance.result.objective == "tolerance" and quality.result.objective == "quality"
+
+
+@pytest.mark.parametrize("which", [0, 1])
+def test_every_grasp_in_the_certified_regions_keeps_q_r(box_runs, which):
+    p = box_runs[which]
+    w = _random_region_wrenches(p.surface, p.result.regions, np.random.default_rng(which), 3000)
+    worst = min(quality_qhull(x) for x in w)
+    assert worst >= p.result.min_quality - QHULL_SLACK, (worst, p.result.min_quality)
+
+
+def test_aim_points_lie_in_their_regions(box_runs):
+    for p in box_runs:
+        aims = icr.aim_points(p.surface, p.result.regions)
+        for k, region in enumerate(p.result.regions):
+            assert aims.faces[k] in set(region)
+            tri = p.surface.mesh.triangles[aims.faces[k]]
+            # the aim point is a centroid or a corner of that face
+            gaps = np.linalg.norm(np.vstack([tri, tri.mean(axis=0)]) - aims.points[k], axis=1)
+            assert gaps.min() < 1e-12
+        np.testing.assert_allclose(p.result.aim_points, aims.points, atol=0)
+
+
+def test_split_faces_keep_their_wrenches(box_surface):
+    faces = np.arange(0, box_surface.n_faces, 7)
+    fine, parent, central = box_surface.subdivided(faces, levels=2)
+    assert fine.n_faces == box_surface.n_faces + 15 * len(faces)
+    # the central child has its face's centroid, normal and so wrench
+    np.testing.assert_allclose(fine.wrenches[central], box_surface.wrenches, atol=1e-15)
+    # every child lies in its face's plane, with its normal
+    np.testing.assert_array_equal(fine.normals, box_surface.normals[parent])
+    d = np.einsum(
+        "fkd,fd->fk", fine.mesh.triangles - box_surface.points[parent][:, None], fine.normals
+    )
+    assert np.abs(d).max() < 1e-15
+    np.testing.assert_allclose(fine.mesh.area_faces.sum(), box_surface.mesh.area_faces.sum())
+
+
+def test_certified_regions_cover_the_whole_face_regions(box_runs):
+    """Splitting faces only adds to a region: the whole faces it had stay in it."""
+    p = box_runs[0]
+    coarse = icr.prepare_surface(icr.load_surface(MODELS / "box.obj"), coverage="face")
+    grasp = p.optimization.grasp
+    plain = icr.compute_regions(coarse, grasp, coverage="face", min_quality=p.result.min_quality)
+    cert = certify_regions(coarse, grasp, p.result.min_quality)
+    area = coarse.mesh.area_faces
+    fine_area = cert.surface.mesh.area_faces
+    for a, b in zip(plain.faces, cert.regions.faces, strict=True):
+        assert fine_area[list(b)].sum() >= area[list(a)].sum() * (1 - 1e-12)
+
+
+def test_linear_tolerance_is_the_disc_bound_on_a_flat_side():
+    """On flat faces the linearised tolerance is where the first zone boundary cuts the disc
+    about a contact: checked against the zone test of points on circles about the contacts."""
+    surface = icr.prepare_surface(icr.load_surface(MODELS / "box.obj"), coverage="face")
+    p = icr.run_pipeline(surface, alpha=0.5, seed=1, coverage="face", refine_levels=0)
+    faces = np.array(p.optimization.grasp.faces)
+    inv = icr.quality.simplex_inverse(surface.wrenches[faces])
+    q_r = p.result.min_quality
+    rho = float(linear_tolerance(inv, surface.normals[faces], q_r, surface.torque_length))
+    facets = icr.quality.simplex_facets(inv)
+
+    def ring_in_zone(k, scale):
+        n = surface.normals[faces[k]]
+        u = np.cross(n, np.eye(3)[np.argmin(np.abs(n))])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        t = np.linspace(0, 2 * np.pi, 721)[:, None]
+        ring = surface.points[faces[k]] + scale * rho * (np.cos(t) * u + np.sin(t) * v)
+        w = icr.contact_wrenches(ring, n, surface.reference_point, surface.torque_length)
+        return bool((w @ facets.normals[[j for j in range(7) if j != k]].T >= q_r).all())
+
+    # inside the disc every finger keeps its zone; just beyond it some finger leaves
+    assert all(ring_in_zone(k, 0.999) for k in range(7))
+    assert not all(ring_in_zone(k, 1.001) for k in range(7))
+
+
+def test_score_refuses_grasps_below_the_required_quality(box_surface):
+    p = icr.run_pipeline(box_surface, alpha=0.5, seed=0, coverage="face", refine_levels=0)
+    g = p.optimization.grasp
+    assert score_grasp(box_surface, g.faces, g.face_quality * 1.01) is None
+    assert score_grasp(box_surface, g.faces, g.face_quality * 0.99) is not None
+
+
+def test_low_poly_meshes_get_results():
+    """Face coverage refines large faces instead of refusing the mesh."""
+    cube = trimesh.creation.box((0.05, 0.06, 0.08))
+    assert len(cube.faces) == 12
+    r = icr.compute_icr(cube, alpha=0.5, coverage="face", seed=0)
+    assert r.surface["kind"] == "refined" and r.tolerance["min_m"] > 0
+
+
+def test_tolerance_objective_needs_face_coverage(box_surface):
+    with pytest.raises(icr.ParameterError, match="coverage='face'"):
+        icr.run_pipeline(box_surface, objective="tolerance", coverage="centroid")
+    with pytest.raises(icr.ParameterError, match="objective must be one of"):
+        icr.run_pipeline(box_surface, objective="size", coverage="face")
