@@ -104,3 +104,33 @@ def test_bad_result_files(tmp_path):
     bad.write_text(json.dumps({"schema": "icr-result/1", "mesh": {}}))
     with pytest.raises(icr.ResultFileError, match="lacks the fields"):
         icr.load_result(bad)
+
+
+def test_fingertip_result_checkable_from_its_files(tmp_path):
+    """A fingertip result names its surface of centres and, per region, the object faces its
+    fingertips touch: with trimesh and qhull alone, any grasp taking one corner wrench (a point
+    contact with that face's normal) from a touched face of each region keeps Q_r."""
+    result = icr.compute_icr(
+        MODELS / "box.obj", alpha=0.5, seed=0, coverage="face", finger_radius=0.008
+    )
+    path = result.save(tmp_path / "box.json")
+    d = json.loads(path.read_text())
+    assert d["surface"]["kind"] == "fingertip" and d["surface"]["finger_radius_m"] == 0.008
+    analysed = trimesh.load(path.parent / d["surface"]["path"], force="mesh")
+    assert len(analysed.faces) == d["surface"]["n_faces"]
+    # the aim points lie on the analysed surface, on faces of their regions
+    for aim, region in zip(d["aim_points"], d["regions"], strict=True):
+        tri = analysed.triangles[region]
+        near = trimesh.triangles.closest_point(tri, np.tile(aim, (len(tri), 1)))
+        assert np.linalg.norm(near - aim, axis=1).min() < 1e-12
+    mesh = trimesh.load(MODELS / "box.obj", force="mesh")
+    c, lam = np.array(d["reference_point"]), d["torque_length"]
+    rng = np.random.default_rng(0)
+    worst = np.inf
+    for _ in range(300):
+        picks = [rng.choice(p) for p in d["contact_patches"]]
+        corners = mesh.vertices[mesh.faces[picks, rng.integers(0, 3, size=7)]]
+        n = -mesh.face_normals[picks]
+        w = np.hstack([n, np.cross(corners - c, n) / lam])
+        worst = min(worst, -ConvexHull(w).equations[:, -1].max())
+    assert worst >= d["min_quality"] - 1e-12, (worst, d["min_quality"])

@@ -122,11 +122,17 @@ def _contact_agreement(analysed, result, config, n):
             finger = scene.model.geom(f"finger{i}").id
             con = [c for c in data.contact[: data.ncon] if finger in (c.geom1, c.geom2)]
             assert con, f"finger {i} has no MuJoCo contact at the initial state"
-            c = min(con, key=lambda c: c.dist)
-            normal = c.frame[:3] * (1 if c.geom2 == finger else -1)  # object -> finger
-            surface_point = c.pos - normal * c.dist / 2  # MuJoCo's pos is the midpoint
-            worst_pos = max(worst_pos, np.linalg.norm(surface_point - pl.coal_points[i]))
-            cos = np.clip(normal @ pl.coal_normals[i], -1, 1)
+            # a fingertip in a crease of the scan touches it twice: compare coal's contact
+            # with MuJoCo's contact there, not with the other one
+            best = None
+            for c in con:
+                normal = c.frame[:3] * (1 if c.geom2 == finger else -1)  # object -> finger
+                surface_point = c.pos - normal * c.dist / 2  # MuJoCo's pos is the midpoint
+                gap = np.linalg.norm(surface_point - pl.coal_points[i])
+                if best is None or gap < best[0]:
+                    best = (gap, normal)
+            worst_pos = max(worst_pos, best[0])
+            cos = np.clip(best[1] @ pl.coal_normals[i], -1, 1)
             worst_deg = max(worst_deg, np.degrees(np.arccos(cos)))
             checked += 1
     return worst_pos, worst_deg, checked
