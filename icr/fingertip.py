@@ -1,4 +1,4 @@
-"""The surface of fingertip centres: where a spherical fingertip's centre can be, bounded per face.
+"""The surface of fingertip centres: where a spherical fingertip's centre can be.
 
 Geometry
 --------
@@ -13,9 +13,7 @@ Where the sphere touches one feature of a polyhedral object, ``S_r`` is smooth: 
 the face moved out by ``r`` (``n`` constant), around a convex edge a cylinder of radius ``r``,
 around a convex vertex a sphere of radius ``r``; so ``n`` turns at the rate ``1 / r`` or not at
 all. Where the sphere touches two places (a concavity) ``S_r`` has a crease and ``n`` jumps;
-concavities narrower than the finger hold no point of ``S_r``. Off ``S_r`` the same
-``n(q) = (p(q) - q) / d(q)`` is the direction of the distance gradient, and on the sheets it turns
-at ``1 / d(q)``.
+concavities narrower than the finger hold no point of ``S_r``.
 
 Building
 --------
@@ -36,85 +34,45 @@ Building
    about ``x`` inside it, and ``p`` stays closest. A nearer ``y`` may find another point
    closer after the move, and the step repeats until the distance is ``r`` to 1e-12 (one or
    two rounds; measured errors below 1e-14 r).
-
-Bounds of a face
-----------------
-Sample the face at its 3 vertices, 3 edge midpoints and centroid. At each sample ``s`` the exact
-closest point gives ``d_s`` and the true normal ``n_s = (p_s - s) / d_s`` (the normal of the point
-of ``S_r`` on the same ray); ``theta_s`` is its angle to the face's inward normal ``n_f``.
-
-*Cover.* Midpoint subdivision splits the face into four copies of itself at half size whose
-vertices are samples. A point of a triangle is within its covering radius ``R`` (the circumradius,
-or half the longest edge when an angle is obtuse) of a vertex, so every point ``q`` of the face is
-within ``rho = R / 2 <= L / 2`` (``L`` the longest edge) of a sample.
-
-*Rate.* ``kappa`` bounds how fast ``n`` turns along the face: at least ``1 / d_low``, the sheet
-rate, with ``d_low`` the smallest distance of the face, whenever the seven sample normals are not
-all equal (to 1e-9 rad); and at least the largest ``angle(n_s, n_t) / |s - t|`` over the 21
-sample pairs of the face and of its three edge neighbours (a larger rate is a crease, which may
-reach into this face between its samples).
-
-*Normal bound.* For any ``q`` and any sample ``s``, ``angle(n(q), n_f) <= theta_s + kappa |q - s|``,
-so ``normal_bound = max_q min_s (theta_s + kappa |q - s|)``, at most ``max_s theta_s + rho kappa``.
-It is evaluated on the barycentric lattice of step 1/6 plus ``kappa R / 6`` (the function is
-``kappa``-Lipschitz in ``q`` and the lattice covers the face within ``R / 6``).
-
-*Offset bound.* On a smooth sheet ``phi = d - r`` restricted to the face is extreme where its
-gradient along the face (or along an edge) vanishes, or at a vertex (``phi = 0``); from such a
-point the nearest sample lies within ``rho`` and ``|phi''| <= kappa``, so
-``|phi| <= max_s |phi_s| + kappa rho**2 / 2``. On a face with crease evidence ``phi`` may kink,
-and the first-order ``max_s |phi_s| + rho sin(normal_bound)`` is used when larger.
-
-*Not a proof.* ``kappa`` is an estimate from samples. Where the object is concave at a radius below
-``2 r``, ``S_r`` creases, and a crease that passes between the samples of a face and of its
-neighbours can hide a sheet that no sample touches. A scan is concave at many small places: at
-55 % of the mug's faces some two samples touch the object farther apart than they are themselves,
-which a convex object never does. Measured with 1e6 area-uniform random points on the usable faces
-of each of eight meshes at the default step (mug, drill, tomato can, mustard bottle and cracker
-box at r = 8 mm, the mug at 4 mm, the knight at 4 mm, spot at 6 mm): the normal bound was
-exceeded at 9 of the 8e6 points, by at most 3.6 deg (cracker box; 1.6 deg elsewhere), the offset
-bound never. Without the neighbours' rates 25 of 5e6 points exceeded it, by up to 13 deg (drill),
-but 12 % more of the YCB faces were usable. A face whose normal bound exceeds
-:data:`MAX_USABLE_NORMAL_BOUND` is a crease and a degenerate face has no normal: neither is
-``usable``.
+4. *Contacts.* Each vertex keeps its closest object point and face; each face records the object
+   face closest to its centroid (one exact query per face). What a fingertip centred anywhere on
+   a face touches is sampled more densely by :mod:`icr.fingertip_field`, which the analysis uses.
 
 Default step
 ------------
-The bound that a guarantee subtracts grows with the step, about in proportion on scanned parts,
-and the work with the number of faces (about ``2.7 A / h**2`` for a surface of area ``A``): some
-20 us per face on two cores (5 to 6 exact closest points per face at 3 us, plus numpy). Measured
-(``scripts/benchmark_fingertip.py``, median of 3 builds; bound = median / 95th percentile of
-``normal_bound`` over the usable faces, deg)::
+The work grows with the number of faces, about ``2.7 A / h**2`` for a surface of area ``A`` and
+step ``h``, and the face count and build time chose the step. Measured
+(``scripts/benchmark_fingertip.py``, median of 3 builds, on two cores; the times were taken when
+the build also computed per-face bounds, 1.5 more closest points per face and their arithmetic,
+and bound the present ones from above)::
 
-    mesh (faces)    r mm  step mm   faces  build s  bound        usable
-    mug (16372)     8     2.00      40262  0.82      8.8 / 17.3  0.81
-                    8     2.67      22516  0.50     11.1 / 18.2  0.76
-                    8     4.00       9864  0.35     14.7 / 19.4  0.59
-                    4     1.33      85154  1.54      9.9 / 17.4  0.82
-                    4     2.00      37620  0.65     13.6 / 19.0  0.68
-    drill (16380)   8     2.00      54236  0.94      8.8 / 16.7  0.76
-                    8     2.67      30444  0.69     11.4 / 17.9  0.69
-                    8     4.00      13596  0.34     15.2 / 19.5  0.47
-                    4     1.33     105252  1.81     10.1 / 17.1  0.78
-                    4     2.00      46420  0.97     13.9 / 19.2  0.60
-    knight (4750)   8     2.00       7320  0.35      9.4 / 14.8  0.85
-                    8     2.67       4192  0.17     12.5 / 17.7  0.78
-                    4     1.00      20740  0.57      8.2 / 13.7  0.86
-                    4     1.33      11548  0.39     10.9 / 16.8  0.81
-    box (3422)      8     2.67      57764  1.00      0.0 / 14.5  1.00
-                    8     4.00      25364  0.44      0.0 / 16.5  0.91
-                    4     1.33     210472  5.05      0.0 / 12.8  1.00
+    mesh (faces)    r mm  step mm   faces  build s
+    mug (16372)     8     2.00      40262  0.82
+                    8     2.67      22516  0.50
+                    8     4.00       9864  0.35
+                    4     1.33      85154  1.54
+                    4     2.00      37620  0.65
+    drill (16380)   8     2.00      54236  0.94
+                    8     2.67      30444  0.69
+                    8     4.00      13596  0.34
+                    4     1.33     105252  1.81
+                    4     2.00      46420  0.97
+    knight (4750)   8     2.00       7320  0.35
+                    8     2.67       4192  0.17
+                    4     1.00      20740  0.57
+                    4     1.33      11548  0.39
+    box (3422)      8     2.67      57764  1.00
+                    8     4.00      25364  0.44
+                    4     1.33     210472  5.05
 
 A step of ``r / 3`` keeps the YCB scans at 8 mm near 0.5 to 0.7 s and 20k to 30k faces; ``r / 4``
-buys 2.5 deg of bound for twice the faces and time (the drill then takes 0.94 s, at the limit of
-the 1 s budget); ``r / 2`` loses a quarter of the usable faces. A small object needs the finer
-``diagonal / 80`` (the knight at 8 mm: 1.04 mm after the face budget, 27k faces, 4.9 deg instead
-of 12.5 deg at ``r / 3``), and a large one a coarser step to stay within about
-:data:`MAX_FACES` faces (the box at 8 mm: 4 mm, flat sides exact either way), though never
+takes twice the faces and time (the drill then takes 0.94 s, at the limit of the 1 s budget).
+A small object gets the finer ``diagonal / 80`` (the knight at 8 mm: 1.04 mm after the face
+budget, 27k faces instead of 4k at ``r / 3``), and a large one a coarser step to stay within
+about :data:`MAX_FACES` faces (the box at 8 mm: 4 mm, flat sides exact either way), though never
 coarser than ``r / 2``: the box at 4 mm then has 94k faces and takes 1.5 to 1.8 s, the drill at
 4 mm 46k faces and 0.9 s. Defaults at 8 mm: the mug 2.53 mm, 25k faces, 0.6 to 0.8 s (the host
-is shared; times vary by a third), 10.7 deg; the drill 2.72 mm, 29k faces, 0.6 to 0.8 s,
-11.6 deg.
+is shared; times vary by a third); the drill 2.72 mm, 29k faces, 0.6 to 0.8 s.
 """
 
 from __future__ import annotations
@@ -127,9 +85,6 @@ import numpy as np
 import trimesh
 
 from .errors import MeshError, ParameterError, check_range
-
-MAX_USABLE_NORMAL_BOUND = 0.35
-"""rad (20 deg). Faces whose normal bound exceeds it are creases, not usable as contacts."""
 
 SPACING_PER_RADIUS = 1 / 3
 """Default step as a fraction of the finger radius."""
@@ -156,34 +111,12 @@ _OFF_LEVEL = 1e-5  # of a step: values nearer the level are moved to this distan
 _SNAP_RTOL = 1e-12  # of r: a vertex this close to distance r is on S_r
 _SNAP_ITERATIONS = 8
 _DEGENERATE_AREA = 1e-12  # of spacing**2: faces below have no reliable normal
-_FLAT_ANGLE = 1e-9  # rad: samples whose normals all agree this well lie on a flat sheet
-_ROUNDING_ANGLE = 1e-9  # rad, added to every normal bound: rounding of the closest points
-_ROUNDING_OFFSET = 1e-9  # of r, added to every offset bound
 _TINY = 1e-300
-
-# the samples of a face: its vertices, the midpoints of edges (0, 1), (1, 2), (2, 0), the centroid
-_SAMPLE_BARY = np.array(
-    [(1, 0, 0), (0, 1, 0), (0, 0, 1), (0.5, 0.5, 0), (0, 0.5, 0.5), (0.5, 0, 0.5), (1, 1, 1)],
-    dtype=float,
-)
-_SAMPLE_BARY[6] /= 3
-_PAIRS = np.array([(i, j) for i in range(7) for j in range(i + 1, 7)])
-_LATTICE_N = 6
-_LATTICE = (
-    np.array(
-        [
-            (i, j, _LATTICE_N - i - j)
-            for i in range(_LATTICE_N + 1)
-            for j in range(_LATTICE_N + 1 - i)
-        ]
-    )
-    / _LATTICE_N
-)
 
 
 @dataclass(frozen=True, eq=False)
 class FingertipSurface:
-    """A triangle mesh of the surface of centres of a spherical fingertip, with per-face bounds.
+    """A triangle mesh of the surface of centres of a spherical fingertip.
 
     Attributes
     ----------
@@ -200,17 +133,9 @@ class FingertipSurface:
     vertex_contact_faces : (v,) int
         Object face that point lies on.
     contact_faces : (f,) int
-        Object face touched by the sphere centred at each face's centroid.
-    sample_contact_faces : (f, 7) int
-        Object faces touched at each face's seven samples (3 vertices, 3 edge midpoints,
-        centroid).
-    normal_bound : (f,) float, rad
-        Bound on the angle between the face's inward normal and the true contact normal of any
-        point of the face (an estimate where the surface creases: see the module docstring).
-    offset_bound : (f,) float, m
-        Bound on ``|dist(q, object) - r|`` for any point ``q`` of the flat face.
+        Object face touched by the sphere centred at each face's centroid (its closest face).
     usable : (f,) bool
-        Faces that may be contacts: not degenerate, ``normal_bound <= MAX_USABLE_NORMAL_BOUND``.
+        Faces that have a normal: area above ``1e-12 spacing**2``.
     """
 
     vertices: np.ndarray
@@ -220,9 +145,6 @@ class FingertipSurface:
     vertex_contacts: np.ndarray
     vertex_contact_faces: np.ndarray
     contact_faces: np.ndarray
-    sample_contact_faces: np.ndarray
-    normal_bound: np.ndarray
-    offset_bound: np.ndarray
     usable: np.ndarray
 
     @property
@@ -238,7 +160,7 @@ class FingertipSurface:
         return -normal
 
     def contact_patch(self, face_ids) -> np.ndarray:
-        """Object faces touched by the samples of the given fingertip faces.
+        """Object faces touched from the centroids of the given fingertip faces.
 
         Parameters
         ----------
@@ -248,8 +170,9 @@ class FingertipSurface:
         Returns
         -------
         patch : (m,) int
-            Sorted unique object face indices. The patch is sampled: where a fingertip face spans
-            several object faces between its samples, those may be missing.
+            Sorted unique ``contact_faces`` of those faces: the centroids' contacts only. The
+            object faces touched from anywhere on a face, which the analysis uses, are sampled
+            by :func:`icr.fingertip_field.contact_sets`.
 
         Raises
         ------
@@ -257,14 +180,14 @@ class FingertipSurface:
             A face index is not an integer in ``[0, n_faces)``.
         """
         ids = np.asarray(face_ids)
-        if ids.size and (
-            not np.issubdtype(ids.dtype, np.integer) or ids.min() < 0 or ids.max() >= self.n_faces
-        ):
+        if ids.size == 0:
+            return np.empty(0, dtype=np.int64)
+        if not np.issubdtype(ids.dtype, np.integer) or ids.min() < 0 or ids.max() >= self.n_faces:
             raise ParameterError(
                 f"face_ids must be integers in [0, {self.n_faces}); got {ids.dtype} values "
                 f"from {ids.min()} to {ids.max()}"
             )
-        return np.unique(self.sample_contact_faces[ids.reshape(-1)])
+        return np.unique(self.contact_faces[ids.reshape(-1)])
 
     def to_trimesh(self) -> trimesh.Trimesh:
         """The surface as a ``trimesh.Trimesh`` (vertices and faces as they are, no processing)."""
@@ -278,7 +201,7 @@ def fingertip_surface(
     spacing: float | None = None,
     inside: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> FingertipSurface:
-    """The outer offset of a mesh by a fingertip's radius, meshed, snapped and bounded per face.
+    """The outer offset of a mesh by a fingertip's radius, meshed and snapped.
 
     Parameters
     ----------
@@ -312,7 +235,8 @@ def fingertip_surface(
 
     See Also
     --------
-    FingertipSurface.contact_patch : the object faces a set of fingertip faces touches.
+    FingertipSurface.contact_patch : the object faces touched from the centroids of some faces.
+    icr.fingertip_field.contact_sets : the object faces touched from anywhere on each face.
     """
     import igl
     from skimage.measure import marching_cubes
@@ -363,9 +287,8 @@ def fingertip_surface(
     tris = tris.astype(np.int64)
 
     verts, vertex_contacts, vertex_contact_faces = _snap(verts, r, closest)
-    bounds = _face_bounds(verts, tris, vertex_contacts, vertex_contact_faces, r, h, closest)
-    normal_bound, offset_bound, sample_faces, degenerate = bounds
-    usable = ~degenerate & (normal_bound <= MAX_USABLE_NORMAL_BOUND)
+    _, contact_faces, _ = closest(verts[tris].mean(axis=1))
+    _, area = _unit_face_normals(verts, tris)
     return FingertipSurface(
         vertices=verts,
         faces=tris,
@@ -373,11 +296,8 @@ def fingertip_surface(
         spacing=float(h),
         vertex_contacts=vertex_contacts,
         vertex_contact_faces=vertex_contact_faces,
-        contact_faces=sample_faces[:, 6].copy(),
-        sample_contact_faces=sample_faces,
-        normal_bound=normal_bound,
-        offset_bound=offset_bound,
-        usable=usable,
+        contact_faces=np.asarray(contact_faces, dtype=np.int64),
+        usable=area > _DEGENERATE_AREA * h * h,
     )
 
 
@@ -562,103 +482,3 @@ def _unit_face_normals(vertices, faces):
     normal = np.zeros_like(cross)
     normal[ok] = cross[ok] / norm[ok, None]
     return normal, norm / 2
-
-
-def _covering_radius(corners):
-    """Largest distance from a point of each triangle to its nearest vertex, ``(f,) float``:
-    the circumradius of a non-obtuse triangle, else half the longest edge (bounded by it)."""
-    a = np.linalg.norm(corners[:, 1] - corners[:, 2], axis=1)
-    b = np.linalg.norm(corners[:, 2] - corners[:, 0], axis=1)
-    c = np.linalg.norm(corners[:, 0] - corners[:, 1], axis=1)
-    longest = np.maximum(np.maximum(a, b), c)
-    sq = a * a + b * b + c * c
-    obtuse = 2 * longest**2 >= sq  # longest^2 >= sum of the other two squares
-    twice_area = np.linalg.norm(
-        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
-    )
-    circum = a * b * c / np.maximum(2 * twice_area, 1e-300)
-    return np.where(obtuse, 0.5 * longest, np.minimum(circum, 0.5 * longest / np.sqrt(0.75)))
-
-
-def _weighted_cover(corners, sample_angle, kappa, rho, chunk=8192):
-    """Upper bound of ``max_q min_s (theta_s + kappa |q - s|)`` over the points ``q`` of each face.
-
-    Evaluated on the barycentric lattice of step 1/6 (which holds the seven samples), plus
-    ``kappa`` times the lattice's covering radius (a sixth of the face's): the function is
-    ``kappa``-Lipschitz in ``q``. Never above ``max_s theta_s + kappa * rho``.
-    """
-    diff = _LATTICE[:, None, :] - _SAMPLE_BARY[None, :, :]  # (28, 7, 3), rows sum to 0
-    c1, c2 = diff[..., 1].ravel(), diff[..., 2].ravel()
-    quad = np.stack([c1 * c1, 2 * c1 * c2, c2 * c2])  # (3, 196)
-    out = np.empty(len(corners))
-    for lo in range(0, len(corners), chunk):
-        tri = corners[lo : lo + chunk]
-        e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
-        gram = np.stack([np.sum(e1 * e1, 1), np.sum(e1 * e2, 1), np.sum(e2 * e2, 1)], axis=1)
-        dist = np.sqrt(np.maximum(gram @ quad, 0.0)).reshape(len(tri), *diff.shape[:2])
-        k = kappa[lo : lo + chunk, None, None]
-        g = (sample_angle[lo : lo + chunk, None, :] + k * dist).min(axis=2).max(axis=1)
-        out[lo : lo + chunk] = g + kappa[lo : lo + chunk] * rho[lo : lo + chunk] * (2 / _LATTICE_N)
-    return np.minimum(out, sample_angle.max(axis=1) + kappa * rho)
-
-
-def _angle(a, b):
-    """Angle between unit vectors along the last axis, ``2 asin(|a - b| / 2)``: accurate near
-    zero, where the bounds live, and cheaper than ``atan2`` of a cross product."""
-    chord = np.sqrt(np.sum((a - b) ** 2, axis=-1))
-    return 2.0 * np.arcsin(np.minimum(0.5 * chord, 1.0))
-
-
-def _face_bounds(vertices, faces, vertex_contacts, vertex_contact_faces, r, h, closest):
-    """Per-face normal and offset bounds from seven samples (see the module docstring)."""
-    n_faces = len(faces)
-    edge_keys = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    edge_keys = edge_keys[:, 0] * len(vertices) + edge_keys[:, 1]
-    unique_keys, edge_of = np.unique(edge_keys, return_inverse=True)
-    edge_of = edge_of.reshape(n_faces, 3)
-    ends = np.stack(np.divmod(unique_keys, len(vertices)), axis=1)
-    midpoints = 0.5 * (vertices[ends[:, 0]] + vertices[ends[:, 1]])
-    centroids = vertices[faces].mean(axis=1)
-    d_mid, f_mid, p_mid = closest(midpoints)
-    d_cen, f_cen, p_cen = closest(centroids)
-
-    corners = vertices[faces]
-    samples = np.concatenate([corners, midpoints[edge_of], centroids[:, None]], axis=1)
-    contacts = np.concatenate([vertex_contacts[faces], p_mid[edge_of], p_cen[:, None]], axis=1)
-    distance = np.concatenate([np.full((n_faces, 3), r), d_mid[edge_of], d_cen[:, None]], axis=1)
-    sample_faces = np.concatenate(
-        [vertex_contact_faces[faces], f_mid[edge_of], f_cen[:, None]], axis=1
-    )
-    normals = (contacts - samples) / np.maximum(distance, _TINY)[..., None]
-    normals /= np.maximum(np.linalg.norm(normals, axis=-1, keepdims=True), _TINY)
-
-    outward, area = _unit_face_normals(vertices, faces)
-    degenerate = area <= _DEGENERATE_AREA * h * h
-    sample_angle = _angle(normals, -outward[:, None, :])
-    turn = _angle(normals[:, _PAIRS[:, 0]], normals[:, _PAIRS[:, 1]])
-    gap = np.linalg.norm(samples[:, _PAIRS[:, 0]] - samples[:, _PAIRS[:, 1]], axis=-1)
-    rate = (turn / np.maximum(gap, _TINY)).max(axis=1)
-    rho = 0.5 * _covering_radius(corners)
-    phi = np.abs(distance - r).max(axis=1)
-
-    # a sheet of S_r over a polyhedron turns at 1 / distance or not at all
-    d_min = distance.min(axis=1)
-    d_low = np.maximum(d_min - 0.5 * rho**2 / np.maximum(d_min, _TINY), _TINY)
-    sheet = np.where(turn.max(axis=1) > _FLAT_ANGLE, 1.0 / d_low, 0.0)
-    # a sample rate above it is a crease, which may reach between the samples of the neighbours
-    crease_rate = np.where(rate > sheet * (1 + 1e-6), rate, 0.0)
-    order = np.argsort(edge_of.ravel(), kind="stable")
-    starts = np.flatnonzero(np.diff(edge_of.ravel()[order], prepend=-1))
-    ring = np.maximum.reduceat(np.repeat(crease_rate, 3)[order], starts)[edge_of].max(axis=1)
-    kappa = np.maximum(sheet, ring)
-    crease = ring > sheet * (1 + 1e-6)
-
-    normal_bound = _weighted_cover(corners, sample_angle, kappa, rho) + _ROUNDING_ANGLE
-    smooth_offset = 0.5 * rho**2 * kappa
-    kinked_offset = rho * np.sin(np.minimum(normal_bound, 0.5 * np.pi))
-    offset_bound = phi + np.where(crease, np.maximum(smooth_offset, kinked_offset), smooth_offset)
-    offset_bound += _ROUNDING_OFFSET * r
-    np.minimum(normal_bound, np.pi, out=normal_bound)  # flipped slivers: no bound at all
-    normal_bound[degenerate] = np.pi
-    offset_bound[degenerate] = np.inf
-    return normal_bound, offset_bound, sample_faces, degenerate

@@ -72,6 +72,10 @@ class ContactSurface:
     tip_faces : (n,) int or None
         Face of :attr:`fingertip` that each face lies in (after :meth:`subdivided`); None:
         the same face.
+    seedable : (n,) bool or None
+        Faces Algorithm 1 and 2 may choose (regions may still grow over the others); None:
+        every valid face. On a fingertip surface, those whose contacts' wrenches stay within
+        :data:`MAX_CONTACT_SPREAD` of the centroid's.
     fingertip : icr.fingertip.FingertipSurface or None
         The fingertip-centre geometry behind a ``"fingertip"`` surface (contacts, bounds).
     """
@@ -94,6 +98,7 @@ class ContactSurface:
     base: ContactSurface | None = None
     tip_faces: np.ndarray | None = None
     touched: np.ndarray | None = None
+    seedable: np.ndarray | None = None
     fingertip: object | None = None
 
     @property
@@ -159,8 +164,10 @@ class ContactSurface:
 
     @cached_property
     def candidates(self) -> np.ndarray:
-        """Indices of the faces that may be contacts, ``(c,) int``."""
-        return np.flatnonzero(self.valid)
+        """Indices of the faces Algorithms 1 and 2 may choose, ``(c,) int``."""
+        if self.seedable is None:
+            return np.flatnonzero(self.valid)
+        return np.flatnonzero(self.valid & self.seedable)
 
     @cached_property
     def candidate_affine(self) -> np.ndarray:
@@ -311,6 +318,11 @@ class ContactSurface:
         wrenches = contact_wrenches(
             sets.centroid_contacts, sets.centroid_normals, self.reference_point, self.torque_length
         )
+        # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
+        # keep Algorithms 1 and 2 off them (the optimum sits where the normal turns fastest)
+        gen = self.vertex_wrenches[np.where(sets.touched < 0, sets.touched[:, :1], sets.touched)]
+        spread = np.linalg.norm(gen.reshape(len(gen), -1, 6) - wrenches[:, None], axis=2).max(1)
+        seedable = spread <= MAX_CONTACT_SPREAD
         return _analysed(
             self,
             mesh,
@@ -323,6 +335,7 @@ class ContactSurface:
             fingertip=tips,
             touched=sets.touched,
             wrenches=wrenches,
+            seedable=seedable,
         )
 
     def subdivided(self, faces, levels: int = 2):
@@ -411,6 +424,7 @@ class ContactSurface:
             fingertip=self.fingertip,
             tip_faces=tip if self.kind == "fingertip" else None,
             touched=touched,
+            seedable=inherit(self.seedable),
             # the central child's centroid is its face's: the same contact, the same wrench,
             # so the grasp's hull is unchanged
             wrenches=wrenches,
@@ -437,6 +451,14 @@ class ContactSurface:
         tmp.replace(path)
         return _file_sha256(path)
 
+
+MAX_CONTACT_SPREAD = 0.05
+"""Largest distance (scaled wrench norm) from a fingertip face's centroid wrench to the wrenches
+of its contacts for the face to be a contact candidate. Frictionless qualities here are 0.07
+to 0.13, so a face whose contacts stray further spends most of any ``Q_r`` on itself; at 0.05
+Algorithm 2's optimum on the box (8 mm fingertips) had face quality 0.075 and regions 1.0 mm
+in tolerance, where with no limit its optimum sat on the rounded edges and had none. Regions
+still grow over every face."""
 
 SEED_SHRINK = 0.25
 """A face's central child after two midpoint splits is the face shrunk by this about its

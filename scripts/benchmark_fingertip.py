@@ -1,9 +1,10 @@
-"""Benchmark of the surface of fingertip centres: size, build time and per-face normal bounds.
+"""Benchmark of the surface of fingertip centres: size and build time, with its contact sets.
 
 For the box and the knight of ``models/`` and the YCB mug and drill of ``../shared/meshes`` (skipped
 when absent), at each finger radius: the grid step used, the faces of the analysed surface, the
-build time (median of ``--repeats`` runs), the median and 95th percentile of ``normal_bound`` over
-the usable faces, in degrees, and the fraction of faces that are usable.
+time to build it (median of ``--repeats`` runs), the time of the whole analysed surface (the
+surface and the object faces each face touches, :meth:`icr.ContactSurface.with_fingertips`), the
+median number of object faces a face touches and the fraction of faces Algorithm 2 may seed.
 
     python scripts/benchmark_fingertip.py
     python scripts/benchmark_fingertip.py --radii 0.008 --spacing-per-radius 0.25 0.333
@@ -14,11 +15,13 @@ from __future__ import annotations
 import argparse
 import statistics
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+import icr
 from icr.errors import ParameterError
 from icr.fingertip import fingertip_surface
 
@@ -32,16 +35,22 @@ MESHES = {
 
 
 def _row(name, mesh, r, spacing, repeats):
-    times = []
+    times, full = [], []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        surface = icr.load_surface(mesh)
     for _ in range(repeats):
         start = time.perf_counter()
         s = fingertip_surface(mesh, r, spacing=spacing)
         times.append(time.perf_counter() - start)
-    bound = np.degrees(s.normal_bound[s.usable])
-    median, p95 = (np.median(bound), np.percentile(bound, 95)) if len(bound) else (np.nan, np.nan)
+        start = time.perf_counter()
+        a = surface.with_fingertips(r, spacing=spacing)
+        full.append(time.perf_counter() - start)
+    sizes = (a.touched[a.valid] >= 0).sum(axis=1)
     return (
         f"{name:8s} {len(mesh.faces):7d} {1000 * r:5.1f} {1000 * s.spacing:8.3f} {s.n_faces:9d} "
-        f"{statistics.median(times):8.3f} {median:8.2f} {p95:8.2f} {s.usable.mean():7.3f}"
+        f"{statistics.median(times):8.3f} {statistics.median(full):8.3f} "
+        f"{np.median(sizes):8.0f} {a.seedable.mean():8.3f}"
     )
 
 
@@ -61,7 +70,7 @@ def main(argv=None) -> int:
 
     print(
         f"{'mesh':8s} {'faces':>7s} {'r mm':>5s} {'step mm':>8s} {'analysed':>9s} "
-        f"{'build s':>8s} {'med deg':>8s} {'p95 deg':>8s} {'usable':>7s}"
+        f"{'build s':>8s} {'total s':>8s} {'touched':>8s} {'seedable':>8s}"
     )
     for name in args.meshes:
         path = MESHES[name]

@@ -1,4 +1,4 @@
-"""The surface of fingertip centres: exact on the box, bounds checked against coal, bad input."""
+"""The surface of fingertip centres: exact on the box, orientation, contacts, bad input."""
 
 from __future__ import annotations
 
@@ -9,11 +9,10 @@ import pytest
 import trimesh
 
 from icr.errors import ParameterError
-from icr.fingertip import MAX_USABLE_NORMAL_BOUND, FingertipSurface, fingertip_surface
+from icr.fingertip import FingertipSurface, fingertip_surface
 
 ROOT = Path(__file__).resolve().parents[1]
 MODELS = ROOT / "models"
-SHARED_MESHES = ROOT.parent / "shared" / "meshes"
 BOX_HALF = np.array([0.06, 0.075, 0.125])  # models/box.obj: a centred 0.12 x 0.15 x 0.25 m box
 
 
@@ -41,19 +40,6 @@ def knight_tip(knight):
     return fingertip_surface(knight, 0.004)
 
 
-@pytest.fixture(scope="module")
-def mug():
-    path = SHARED_MESHES / "ycb" / "025_mug.obj"
-    if not path.is_file():
-        pytest.skip(f"optional data folder absent: {path} not found (../shared/meshes)")
-    return _load(path)
-
-
-@pytest.fixture(scope="module")
-def mug_tip(mug):
-    return fingertip_surface(mug, 0.008)
-
-
 def _box_distance(points):
     """Distance from outside points to the box, analytically."""
     return np.linalg.norm(np.maximum(np.abs(points) - BOX_HALF, 0.0), axis=1)
@@ -75,10 +61,11 @@ def test_box_vertices_lie_on_the_offset(box_tip):
     assert contact_on_box.all()
 
 
-def test_box_flat_sides_are_exact(box_tip):
-    """Faces over a side of the box: normal bound zero, normal the side's, offset zero."""
+def test_box_flat_sides_are_exact(box, box_tip):
+    """Faces over a side of the box: normal the side's, centroid contact on that side."""
     r = box_tip.finger_radius
     corners = box_tip.vertices[box_tip.faces]  # (f, 3, 3)
+    side_normals = np.asarray(box.face_normals)
     n_flat = 0
     for axis in range(3):
         others = [a for a in range(3) if a != axis]
@@ -88,12 +75,17 @@ def test_box_flat_sides_are_exact(box_tip):
             flat = np.flatnonzero(np.all(on_plane & within, axis=1))
             expected = np.zeros(3)
             expected[axis] = -sign  # inward: towards the box
-            # all seven samples see the same side: the bounds are their rounding terms (1e-9 rad,
-            # 1e-9 r) and the distances' own rounding (1e-16 m)
-            assert np.all(box_tip.normal_bound[flat] < 2e-9), (axis, sign)
-            assert np.all(box_tip.offset_bound[flat] < 2e-9 * r), (axis, sign)
+            # the corners are snapped onto the plane to rounding, so the normal of a
+            # face a step wide is the side's to about 1e-14; the box's own normals are exact
+            assert box_tip.usable[flat].all(), (axis, sign)
             np.testing.assert_allclose(
                 box_tip.inward_normals[flat], np.broadcast_to(expected, (len(flat), 3)), atol=1e-12
+            )
+            # the centroid lies over the inside of the side: the face it touches is the side's
+            np.testing.assert_allclose(
+                side_normals[box_tip.contact_faces[flat]],
+                np.broadcast_to(-expected, (len(flat), 3)),
+                atol=1e-12,
             )
             n_flat += len(flat)
     # the sides hold 86 % of the offset's area (0.171 of 0.198 m^2); faces are not all that small
@@ -142,113 +134,46 @@ def test_face_normals_point_away_from_the_object(name, request):
         centres, np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
     )
     outward = np.einsum("ij,ij->i", centres - contacts, surface.face_normals)
-    # snapping can flip a sliver (2 of the knight's 25k faces); it has no normal bound then
-    assert np.all(outward[tip.usable] > 0)
-    assert np.mean(outward > 0) > 0.999
-    assert np.all(tip.normal_bound[outward <= 0] > MAX_USABLE_NORMAL_BOUND)
+    # the box is convex: every face sees its contact behind it (smallest cosine measured 0.46).
+    # Where the knight's concavities crease S_r, a face spanning the crease can look away from
+    # its centroid's contact: 2 of its 25k faces measured; a thousandth leaves room
+    if name == "box":
+        assert np.all(outward > 0)
+    else:
+        assert np.mean(outward > 0) > 0.999
+    # usable faces have a unit normal; nodes kept off the level leave no degenerate face here
+    normals = tip.inward_normals[tip.usable]
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, rtol=1e-12)
+    assert tip.usable.mean() > 0.999  # measured 1.0 on both
 
 
 def test_contact_patch(knight, knight_tip):
+    """Each face records the object face nearest its centroid; a patch gathers those."""
+    import igl
+
     tip = knight_tip
+    ov = np.asarray(knight.vertices, dtype=float)
+    centroids = tip.vertices[tip.faces].mean(axis=1)
+    nearest, _, _ = igl.point_mesh_squared_distance(centroids, ov, np.asarray(knight.faces))
+    on_face = trimesh.triangles.closest_point(knight.triangles[tip.contact_faces], centroids)
+    # the recorded face is a nearest one (ties along shared edges give the same distance): both
+    # are exact closest points at 4 mm, equal to rounding (1e-18 m; measured equal)
+    np.testing.assert_allclose(
+        np.linalg.norm(centroids - on_face, axis=1), np.sqrt(nearest), rtol=0, atol=1e-12
+    )
     faces = np.flatnonzero(tip.usable)[:50]
     patch = tip.contact_patch(faces)
+    np.testing.assert_array_equal(patch, np.unique(tip.contact_faces[faces]))
     assert patch.ndim == 1 and np.all(np.diff(patch) > 0)
-    assert set(tip.contact_faces[faces]) <= set(patch)
-    assert set(tip.vertex_contact_faces[tip.faces[faces].ravel()]) <= set(patch)
-    assert patch.min() >= 0 and patch.max() < len(knight.faces)
+    assert tip.contact_patch([]).shape == (0,)
     # the contact of each vertex lies on the object face recorded for it
     tri = knight.triangles[tip.vertex_contact_faces]
     bary = trimesh.triangles.points_to_barycentric(tri, tip.vertex_contacts)
     assert np.all(bary > -1e-6)
     with pytest.raises(ParameterError, match=r"^face_ids must be integers in \[0, \d+\)"):
         tip.contact_patch([tip.n_faces])
-
-
-def test_usable_faces_have_area_and_bounds(knight_tip):
-    tip = knight_tip
-    area = tip.to_trimesh().area_faces
-    assert np.all(area[tip.usable] > 0)
-    assert np.all(tip.normal_bound[tip.usable] <= MAX_USABLE_NORMAL_BOUND)
-    assert np.all(np.isfinite(tip.offset_bound[tip.usable]))
-    assert tip.usable.mean() > 0.8  # measured 0.87
-
-
-# --- the bounds against coal ---------------------------------------------------------------
-
-
-class _CoalObject:
-    """coal's BVH of the object mesh, queried with spheres."""
-
-    def __init__(self, mesh):
-        import coal
-
-        self._coal = coal
-        verts = coal.StdVec_Vec3s()
-        verts.extend(list(np.asarray(mesh.vertices, dtype=float)))
-        tris = coal.StdVec_Triangle()
-        tris.extend([coal.Triangle(int(a), int(b), int(c)) for a, b, c in mesh.faces])
-        self.bvh = coal.BVHModelOBBRSS()
-        self.bvh.beginModel(len(mesh.faces), len(mesh.vertices))
-        self.bvh.addSubModel(verts, tris)
-        self.bvh.endModel()
-
-    def sphere(self, centre, radius):
-        """(distance from the sphere to the object, the object's nearest point)."""
-        coal = self._coal
-        tf = coal.Transform3s()
-        tf.setTranslation(np.asarray(centre, dtype=float))
-        res = coal.DistanceResult()
-        d = coal.distance(
-            self.bvh, coal.Transform3s(), coal.Sphere(radius), tf, coal.DistanceRequest(), res
-        )
-        return d, np.asarray(res.getNearestPoint1(), dtype=float)
-
-
-@pytest.mark.parametrize("name", ["knight", "mug"])
-def test_bounds_hold_against_coal(name, request):
-    """A fingertip centred anywhere on a usable face touches the object within ``offset_bound``
-    and pushes along a normal within ``normal_bound`` of the face's.
-
-    coal is asked about a sphere of radius r / 2 at the point: its distance is that of the
-    fingertip plus r / 2, and being apart from the object its nearest points are exact (1e-17 m,
-    1e-14 rad against libigl). A sphere of radius r itself overlaps the object by up to the
-    offset bound, and coal's penetration answer is not the mesh's signed distance (measured
-    errors: 0.8 % of r in depth, 7 deg in the direction), so it would test coal, not the bounds.
-    The tolerances are that exactness: 1e-9 r and 1e-9 rad.
-    """
-    mesh = request.getfixturevalue(name)
-    tip = request.getfixturevalue(f"{name}_tip")
-    r = tip.finger_radius
-    rng = np.random.default_rng(20240613)
-    faces = np.flatnonzero(tip.usable)
-    area = tip.to_trimesh().area_faces[faces]
-    chosen = rng.choice(faces, size=1000, p=area / area.sum())
-    weights = rng.dirichlet(np.ones(3), size=len(chosen))
-    points = np.einsum("kj,kjd->kd", weights, tip.vertices[tip.faces[chosen]])
-
-    coal_object = _CoalObject(mesh)
-    gap = np.empty(len(points))
-    normal = np.empty_like(points)
-    for k, point in enumerate(points):
-        d, nearest = coal_object.sphere(point, 0.5 * r)
-        gap[k] = d + 0.5 * r - r
-        normal[k] = (nearest - point) / np.linalg.norm(nearest - point)
-    inward = tip.inward_normals[chosen]
-    angle = 2 * np.arcsin(np.minimum(0.5 * np.linalg.norm(normal - inward, axis=1), 1.0))
-
-    offset_excess = np.abs(gap) - tip.offset_bound[chosen]
-    angle_excess = angle - tip.normal_bound[chosen]
-    report = (
-        f"{name}: offset within bound at {np.mean(offset_excess <= 1e-9 * r):.1%} of 1000 points "
-        f"(largest excess {offset_excess.max():.3g} m), normal within bound at "
-        f"{np.mean(angle_excess <= 1e-9):.1%} (largest excess {np.degrees(angle_excess.max()):.3g} "
-        f"deg); median bound {np.degrees(np.median(tip.normal_bound[chosen])):.2f} deg, median "
-        f"true angle {np.degrees(np.median(angle)):.2f} deg, largest gap "
-        f"{np.abs(gap).max() / r:.2%} of r"
-    )
-    print(report)
-    assert np.all(offset_excess <= 1e-9 * r), report
-    assert np.all(angle_excess <= 1e-9), report
+    with pytest.raises(ParameterError, match=r"^face_ids must be integers"):
+        tip.contact_patch([0.5])
 
 
 # --- bad input -------------------------------------------------------------------------------
