@@ -86,8 +86,8 @@ def _summary(p, wall: float) -> str:
                 f"objective   tolerance: {p.widening.evaluations} grasps scored from "
                 f"{len(p.widening.start_tolerances)} starts in "
                 f"{t['tolerance_search'] * 1e3:.0f} ms; smallest tolerance "
-                f"{p.widening.start_tolerances[0] * 1e3:.3g} mm at Algorithm 2's grasp -> "
-                f"{p.widening.aims.min_radius * 1e3:.3g} mm, same Q_r"
+                f"{_mm(r.history['certified_tolerance_m']['algorithm_2'])} mm about Algorithm 2's "
+                f"grasp -> {_mm(r.history['certified_tolerance_m']['chosen'])} mm, same Q_r"
             ]
             if p.widening is not None
             else []

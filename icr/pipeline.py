@@ -27,8 +27,10 @@ AUTO_EDGE_FRACTION = 1 / 60  # face coverage refines faces longer than this time
 class Pipeline:
     """The phases' full outcomes, beside the result file's content.
 
-    ``regions`` are the result's regions (those of the widened grasp with
-    ``objective="tolerance"``); ``widening`` is None for ``objective="quality"``.
+    ``surface`` is the one the result indexes (with face coverage, ``searched`` split about
+    the regions); ``search`` and ``optimization`` index ``searched``. ``regions`` are the
+    result's regions (those of the widened grasp with ``objective="tolerance"``);
+    ``widening`` is None for ``objective="quality"``.
     """
 
     surface: ContactSurface
@@ -37,16 +39,11 @@ class Pipeline:
     regions: Regions
     result: IcrResult
     widening: object | None = None
+    searched: ContactSurface | None = None
 
     def save(self, path) -> Path:
         """Write the result file and the analysed surface beside it (:meth:`IcrResult.save`)."""
         return self.result.save(path)
-
-
-def _aims(surface, regions):
-    from .positioning import aim_points
-
-    return aim_points(surface, regions.faces)
 
 
 DEFAULT_FINGER_RADIUS = 0.008  # m
@@ -60,6 +57,10 @@ def default_finger_radius(surface: ContactSurface) -> float:
     own size."""
     diagonal = float(np.linalg.norm(surface.mesh.extents))
     return min(DEFAULT_FINGER_RADIUS, DEFAULT_FINGER_FRACTION * diagonal)
+
+
+def _finite(x):
+    return float(x) if np.isfinite(x) else None
 
 
 def prepare_surface(
@@ -140,6 +141,7 @@ def run_pipeline(
     opt = optimize_grasp(
         surface, search.grasp, method=method, coverage=coverage, rng=rng, tolerances=tolerances
     )
+    searched = surface
     certified_seeds = coverage == "face" and surface.touched is not None
     if certified_seeds:
         # on a fingertip surface the faces' sampled contact sets only guide the search: Q is
@@ -178,31 +180,15 @@ def run_pipeline(
         grasp = widening.grasp
         timings["tolerance_search"] = time.perf_counter() - t0
     if coverage == "face":  # follow the zones inside faces, then measure
-        from .widening import certify_regions
+        from .widening import certify_best
 
         t0 = time.perf_counter()
         # the search compares grasps by estimates: measure its best few exactly, and
         # Algorithm 2's grasp, and keep the widest (so never narrower than Algorithm 2's)
-        contenders = [opt.grasp]
-        if widening is not None:
-            contenders += [g for g in widening.ranked if g.faces != opt.grasp.faces]
-        cert = None
-        for g in contenders:
-            try:
-                c = certify_regions(
-                    surface,
-                    g,
-                    regions.min_quality,
-                    levels=refine_levels,
-                    alpha=float(alpha),
-                    tolerances=tolerances,
-                )
-            except RegionError:
-                if g is opt.grasp:
-                    raise
-                continue  # its faces lost Q_r once sampled finely
-            if cert is None or c.aims.min_radius > cert.aims.min_radius:
-                cert = c
+        ranked = () if widening is None else widening.ranked
+        cert, reference = certify_best(
+            surface, opt.grasp, ranked, regions.min_quality, refine_levels, alpha, tolerances
+        )
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
         timings["certification"] = time.perf_counter() - t0
@@ -215,8 +201,12 @@ def run_pipeline(
         **({"face_quality": list(opt.face_qualities)} if coverage == "face" else {}),
     }
     if widening is not None:
-        history["start_tolerance_m"] = list(widening.start_tolerances)
+        history["start_tolerance_m"] = list(widening.start_tolerances)  # the search's estimates
         history["tolerance_m"] = list(widening.history)
+        history["certified_tolerance_m"] = {
+            "algorithm_2": _finite(reference.aims.min_radius),
+            "chosen": _finite(aims.min_radius),
+        }
     patches = None
     if surface.touched is not None:  # the object faces each region's fingertip touches
         t = surface.touched
@@ -263,7 +253,7 @@ def run_pipeline(
         contact_patches=patches,
         analysed=surface if surface.kind != "mesh" else None,
     )
-    return Pipeline(surface, search, opt, final, result, widening)
+    return Pipeline(surface, search, opt, final, result, widening, searched)
 
 
 def compute_icr(

@@ -56,6 +56,9 @@ def plot_regions(surface: ContactSurface, result: IcrResult, path, *, title: str
             c = surface.points[list(region)]
             ax.scatter(*c.T, color=_COLOURS[i % len(_COLOURS)], s=12, depthshade=False)
         ax.scatter(*points.T, color="k", s=14, depthshade=False)
+        if result.aim_points is not None:  # where to aim each finger
+            aims = np.asarray(result.aim_points)
+            ax.scatter(*aims.T, color="k", marker="x", s=40, depthshade=False)
         for i, p in enumerate(points):
             ax.text(*(p - normals[i] * arrow * 1.3), str(i), fontsize=8)
         ax.set(
@@ -76,6 +79,11 @@ def plot_regions(surface: ContactSurface, result: IcrResult, path, *, title: str
             f"{Path(result.mesh.get('path') or 'mesh').name}: regions at alpha={result.alpha:g} "
             f"({result.coverage}), Q={result.quality:.4g}, Q_r={result.min_quality:.4g}\n"
             f"region sizes {sizes}; {result.n_grasps:,} guaranteed grasps"
+            + (
+                f"; x: aim points, each finger may miss by {result.tolerance['min_m'] * 1e3:.3g} mm"
+                if result.tolerance and result.tolerance.get("min_m")
+                else ""
+            )
         ),
         fontsize=10,
     )

@@ -250,6 +250,13 @@ def _feasibility(surface) -> str:
     return "centroid" if surface.touched is not None else "face"
 
 
+def _membership(surface) -> str:
+    """How the search estimates regions: on flat faces by their centroids (whole faces would
+    understate them by up to a face); on a fingertip surface by the contact sets of the faces'
+    cores (a centroid alone ignores how far the contact normal turns under the face)."""
+    return "face" if surface.touched is not None else "centroid"
+
+
 def certified_face_quality(surface, grasp: Grasp, levels: int, tolerances=DEFAULT_TOLERANCES):
     """Face quality of a grasp whose faces are split ``levels`` times and sampled again (on a
     fingertip surface the children's contact sets, with the closure, are the guarantee's), and
@@ -265,7 +272,7 @@ def certified_face_quality(surface, grasp: Grasp, levels: int, tolerances=DEFAUL
 
 def _recentre(surface, start: Candidate, min_quality, tolerances, counter, history):
     best = start
-    score = partial(score_grasp, membership="centroid", feasible=_feasibility(surface))
+    score = partial(score_grasp, membership=_membership(surface), feasible=_feasibility(surface))
     for _ in range(_MAX_ROUNDS):
         improved = False
         order = np.argsort(best.aims.radii, kind="stable")
@@ -343,7 +350,7 @@ def widen_regions(
             g.faces,
             min_quality,
             tolerances,
-            membership="centroid",
+            membership=_membership(surface),
             feasible=_feasibility(surface),
         )
         if first is None:
@@ -358,7 +365,7 @@ def widen_regions(
                 moved,
                 min_quality,
                 tolerances,
-                membership="centroid",
+                membership=_membership(surface),
                 feasible=_feasibility(surface),
             )
             if cand is not None:
@@ -414,19 +421,21 @@ def extra_starts(surface, n_starts: int, rng, *, method="first", tolerances=DEFA
     return out
 
 
-def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 4, seed=0) -> list[dict]:
+def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 2, seed=0, levels: int = 2):
     """Guaranteed tolerance against ``Q_r``: for each alpha, the smallest tolerance of the
-    regions of Algorithm 2's grasp (objective "quality") and of the widened grasp (objective
-    "tolerance"), both at ``Q_r = alpha * Q``.
+    certified regions of Algorithm 2's grasp (objective "quality") and of the widest grasp the
+    tolerance objective finds (objective "tolerance"), both at ``Q_r = alpha * Q``.
 
     Parameters
     ----------
     pipeline : icr.Pipeline
-        A run with face coverage: its surface, Algorithm 2's grasp and ``Q``.
+        A run with face coverage: its searched surface, Algorithm 2's grasp and ``Q``.
     alphas : sequence of float in (0, 1]
     n_starts : int
         Further random starts, made once and shared by every alpha.
     seed : int
+    levels : int
+        Splits of the faces about the regions when they are measured.
 
     Returns
     -------
@@ -434,26 +443,26 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 4, seed=0) -> list[d
         ``alpha, min_quality, quality_tolerance_m, tolerance_m, seconds`` (tolerances None
         when unbounded).
     """
-    from .regions import compute_regions
-
-    surface = pipeline.surface
+    surface = pipeline.searched if pipeline.searched is not None else pipeline.surface
     grasp = pipeline.optimization.grasp
     q = pipeline.result.quality
-    starts = [grasp, *extra_starts(surface, n_starts, np.random.default_rng([seed, 7]))]
+    gen = np.random.default_rng([seed, 7])
+    starts = [grasp, *extra_starts(surface, n_starts, gen)]
     rows = []
     for alpha in alphas:
         check_range("alpha", alpha, low=0, low_open=True, high=1)
         t0 = time.perf_counter()
         q_r = float(alpha) * q
-        base = compute_regions(surface, grasp, coverage="face", min_quality=q_r)
-        plain = aim_points(surface, base.faces).min_radius
-        wide = widen_regions(surface, starts, q_r).aims.min_radius
+        plain = certify_regions(surface, grasp, q_r, levels=levels).aims.min_radius
+        wide = widen_regions(surface, starts, q_r, rng=gen)
+        best, _ = certify_best(surface, grasp, wide.ranked, q_r, levels, alpha, DEFAULT_TOLERANCES)
+        widest = best.aims.min_radius
         rows.append(
             {
                 "alpha": float(alpha),
                 "min_quality": q_r,
                 "quality_tolerance_m": plain if np.isfinite(plain) else None,
-                "tolerance_m": wide if np.isfinite(wide) else None,
+                "tolerance_m": widest if np.isfinite(widest) else None,
                 "seconds": time.perf_counter() - t0,
             }
         )
@@ -519,3 +528,29 @@ def certify_regions(
         regions.faces, regions.min_quality, alpha, "face", regions.zone_normals, regions.seconds
     )
     return Certified(fine, g, regions, aim_points(fine, regions.faces), central)
+
+
+def certify_best(surface, reference: Grasp, others, min_quality, levels, alpha, tolerances):
+    """:func:`certify_regions` of ``reference`` and of each of ``others``: ``(widest,
+    reference's)``.
+
+    ``reference`` (Algorithm 2's grasp) must certify: a :class:`RegionError` from it is
+    raised; the others are skipped when their faces do not keep ``min_quality`` once split.
+    """
+    from .errors import RegionError
+
+    best = first = certify_regions(
+        surface, reference, min_quality, levels=levels, alpha=float(alpha), tolerances=tolerances
+    )
+    for g in others:
+        if g.faces == reference.faces:
+            continue
+        try:
+            c = certify_regions(
+                surface, g, min_quality, levels=levels, alpha=float(alpha), tolerances=tolerances
+            )
+        except RegionError:
+            continue
+        if c.aims.min_radius > best.aims.min_radius:
+            best = c
+    return best, first
