@@ -133,15 +133,23 @@ _INNER = (
 )
 
 
-def _vertex_ring(object_mesh, touched) -> np.ndarray:
-    """Every object face sharing a vertex with a face of each row (padded with -1)."""
+def _vertex_ring(object_mesh, touched, *, coplanar: bool = False) -> np.ndarray:
+    """Every object face sharing a vertex with a face of each row (padded with -1); with
+    ``coplanar``, only those in the plane of the face they touch (the pieces of one face of a
+    refined mesh: no other normal, so no wider cone)."""
     tris = np.asarray(object_mesh.faces)
     vf = np.asarray(object_mesh.vertex_faces)
+    normals = np.asarray(object_mesh.face_normals)
     rows = []
     width = 0
     for t in touched:
         t = t[t >= 0]
-        ring = np.unique(vf[tris[t].ravel()].ravel())
+        cand = vf[tris[t]]  # (k, 3, d) faces around each touched face's corners
+        if coplanar:
+            n = normals[np.maximum(cand, 0)]  # (k, 3, d, 3)
+            same = np.einsum("kvdx,kx->kvd", n, normals[t]) > 1 - 1e-12
+            cand = np.where(same & (cand >= 0), cand, -1)
+        ring = np.unique(np.concatenate([t, cand.ravel()]))
         ring = ring[ring >= 0]
         rows.append(ring)
         width = max(width, len(ring))
@@ -159,7 +167,7 @@ def contact_sets(
     vertex_contacts=None,
     vertex_contact_faces=None,
     inner=_INNER,
-    closure: bool = True,
+    closure: str | None = "coplanar",
 ) -> ContactSets:
     """The object faces touched by fingertips centred on each of the given faces.
 
@@ -174,11 +182,12 @@ def contact_sets(
         Nearest object points of the vertices and their faces, when known.
     inner : (s, 3) float
         Barycentric samples inside each face, beside its vertices, edge midpoints and centroid.
-    closure : bool
-        Add every object face sharing a vertex with a touched one. Without it, 12 of 5,000
-        random centres on the knight's usable faces (4 mm fingertips) touched a face the
-        samples missed, all of them within that ring; with it none did (the guarantee's sets).
-        Without it the sets are the search's estimates.
+    closure : {"coplanar", "ring", None}
+        Add the object faces sharing a vertex with a touched one: all of them (``"ring"``), or
+        those in its plane (``"coplanar"``: the other pieces of a refined face). Without any,
+        12 of 5,000 random centres on the knight's usable faces (4 mm fingertips) touched a
+        face the samples missed, all of them within the ring; with the ring none did, but its
+        wider cone of normals left no grasp a face guarantee.
 
     Returns
     -------
@@ -222,7 +231,7 @@ def contact_sets(
     touched = per_face[:, :width]
     touched[touched == np.iinfo(np.int64).max] = -1
     if closure:
-        touched = _vertex_ring(object_mesh, touched)
+        touched = _vertex_ring(object_mesh, touched, coplanar=closure == "coplanar")
     cent = near[m : m + len(faces)]
     gap = cent - verts[faces].mean(axis=1)
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)

@@ -71,21 +71,22 @@ def prepare_surface(
     max_edge: float | str | None = "auto",
     spacing: float | None = None,
 ) -> ContactSurface:
-    """The surface to analyse: the surface of fingertip centres for ``finger_radius > 0``, else
-    with ``coverage="face"`` the mesh refined so that no edge exceeds ``max_edge`` ("auto":
-    1/60 of the object's diagonal; None: never), else the mesh itself."""
+    """The surface to analyse: with ``coverage="face"`` the mesh refined so that no edge exceeds
+    ``max_edge`` ("auto": 1/60 of the object's diagonal; None: never), and for
+    ``finger_radius > 0`` the surface of fingertip centres over it (a fingertip face's contacts
+    span the corners of the object faces it touches: large object faces make them span far);
+    else the mesh itself."""
     from .errors import check_range
 
     check_range("finger_radius", finger_radius, low=0)
+    if (coverage == "face" or finger_radius > 0) and max_edge is not None:
+        if max_edge == "auto":
+            max_edge = AUTO_EDGE_FRACTION * float(np.linalg.norm(surface.mesh.extents))
+        edges = surface.mesh.edges_unique_length
+        if edges.size and float(edges.max()) > max_edge:
+            surface = surface.refined(max_edge)
     if finger_radius > 0:
         return surface.with_fingertips(finger_radius, spacing=spacing)
-    if coverage != "face" or max_edge is None:
-        return surface
-    if max_edge == "auto":
-        max_edge = AUTO_EDGE_FRACTION * float(np.linalg.norm(surface.mesh.extents))
-    edges = surface.mesh.edges_unique_length
-    if edges.size and float(edges.max()) > max_edge:
-        return surface.refined(max_edge)
     return surface
 
 

@@ -178,7 +178,13 @@ class IcrResult:
         if self.analysed is not None and self.surface is not None:
             obj = path.with_name(path.stem + ".surface.obj")
             sha = self.analysed.save(obj)
-            result = replace(self, surface={**self.surface, "path": obj.name, "sha256": sha})
+            info = {**self.surface, "path": obj.name, "sha256": sha}
+            base = self.analysed.base
+            if self.analysed.kind == "fingertip" and base is not None and base.kind != "mesh":
+                # the contact patches index the object's refined faces: write them too
+                solid = path.with_name(path.stem + ".object.obj")
+                info.update(object_path=solid.name, object_sha256=base.save(solid))
+            result = replace(self, surface=info)
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text(json.dumps(result.to_dict(), indent=1) + "\n")
         tmp.replace(path)

@@ -302,15 +302,15 @@ class ContactSurface:
         from .fingertip import fingertip_surface
         from .fingertip_field import contact_sets
 
-        if self.kind != "mesh":
-            raise ParameterError(f"fingertips need the input mesh; this surface is {self.kind}")
+        if self.kind not in ("mesh", "refined"):
+            raise ParameterError(f"fingertips need the object's mesh; this surface is {self.kind}")
         tips = fingertip_surface(self.mesh, finger_radius, spacing=spacing)
         # what a fingertip centred on the central sixteenth of each face touches: the face
         # that the grasp's finger keeps once regions are certified on faces split twice
         tri = np.asarray(tips.vertices)[np.asarray(tips.faces)]
         centre = tri.mean(axis=1, keepdims=True)
         core = (centre + (tri - centre) * SEED_SHRINK).reshape(-1, 3)
-        sets = contact_sets(self.mesh, core, np.arange(len(core)).reshape(-1, 3), closure=False)
+        sets = contact_sets(self.mesh, core, np.arange(len(core)).reshape(-1, 3), closure=None)
         mesh = tips.to_trimesh()
         normals = -np.asarray(mesh.face_normals, dtype=float)
         area = mesh.area_faces
@@ -397,7 +397,7 @@ class ContactSurface:
             from .fingertip_field import contact_sets
 
             children = np.flatnonzero(split)
-            sets = contact_sets(self.base.mesh, mesh.vertices, mesh.faces[children], closure=False)
+            sets = contact_sets(self.base.mesh, mesh.vertices, mesh.faces[children])
             width = max(self.touched.shape[1], sets.touched.shape[1])
             touched = np.full((len(tris), width), -1, dtype=np.int64)
             touched[:, : self.touched.shape[1]] = self.touched[parent]
@@ -732,9 +732,10 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         )
     if info.get("sha256") and _file_sha256(obj) != info["sha256"]:
         raise ResultFileError(f"the analysed surface {obj} differs from the result's (sha256)")
-    analysed = trimesh.load(obj, force="mesh", process=False)
-    normals = -np.asarray(analysed.face_normals, dtype=float)
-    valid = analysed.area_faces > DEFAULT_TOLERANCES.degenerate_area * analysed.area_faces.mean()
+    if info.get("object_path"):  # the object refined under the fingertips, as the patches index it
+        solid = _checked_file(folder / info["object_path"], info.get("object_sha256"), "object")
+        base = _from_file(base, solid, kind="refined", base=base)
+    analysed = _checked_file(obj, None, "analysed surface")
     touched = None
     if info.get("kind") == "fingertip" and result.contact_patches is not None:
         # what each region face touches is not in the files; its region's patch holds it
@@ -742,13 +743,31 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         touched = np.full((len(analysed.faces), width), -1, dtype=np.int64)
         for region, patch in zip(result.regions, result.contact_patches, strict=True):
             touched[np.asarray(region, dtype=np.int64), : len(patch)] = patch
-    return _analysed(
+    return _from_file(
         base,
         analysed,
-        normals=normals,
-        valid=valid,
         kind=str(info.get("kind", "refined")),
         finger_radius=float(info.get("finger_radius_m") or 0.0),
         base=base,
         touched=touched,
+    )
+
+
+def _checked_file(path: Path, sha: str | None, what: str) -> trimesh.Trimesh:
+    from .errors import ResultFileError
+
+    if not path.is_file():
+        raise ResultFileError(
+            f"the {what} {path} named by the result is missing; keep it beside it"
+        )
+    if sha and _file_sha256(path) != sha:
+        raise ResultFileError(f"the {what} {path} differs from the result's (sha256)")
+    return trimesh.load(path, force="mesh", process=False)
+
+
+def _from_file(origin: ContactSurface, mesh: trimesh.Trimesh, **fields) -> ContactSurface:
+    """A surface read from a result's files: outward winding gives the inward normals."""
+    valid = mesh.area_faces > DEFAULT_TOLERANCES.degenerate_area * mesh.area_faces.mean()
+    return _analysed(
+        origin, mesh, normals=-np.asarray(mesh.face_normals, dtype=float), valid=valid, **fields
     )

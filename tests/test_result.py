@@ -123,7 +123,12 @@ def test_fingertip_result_checkable_from_its_files(tmp_path):
         tri = analysed.triangles[region]
         near = trimesh.triangles.closest_point(tri, np.tile(aim, (len(tri), 1)))
         assert np.linalg.norm(near - aim, axis=1).min() < 1e-12
-    mesh = trimesh.load(MODELS / "box.obj", force="mesh")
+    # the patches index the object's faces as analysed: the box refined, written beside
+    solid = path.parent / d["surface"]["object_path"]
+    assert hashlib.sha256(solid.read_bytes()).hexdigest() == d["surface"]["object_sha256"]
+    mesh = trimesh.load(solid, force="mesh")
+    box = trimesh.load(MODELS / "box.obj", force="mesh")
+    np.testing.assert_allclose(mesh.area, box.area, rtol=1e-12)  # the same solid
     c, lam = np.array(d["reference_point"]), d["torque_length"]
     rng = np.random.default_rng(0)
     worst = np.inf
