@@ -69,7 +69,7 @@ def _summary(p, wall: float) -> str:
     t = r.timings_s
     sizes = " ".join(str(n) for n in r.region_sizes)
     lines = [
-        f"mesh        {s.path}: {len(s.solid.faces)} faces"
+        f"mesh        {s.path}: {r.mesh['n_faces']} faces"
         f" ({'watertight' if s.watertight else 'NOT watertight'}),"
         f" torque length {s.torque_length:.4g} m",
         _surface_line(s),

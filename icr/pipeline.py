@@ -226,7 +226,7 @@ def run_pipeline(
     result = IcrResult(
         mesh={
             "path": surface.path,
-            "n_faces": len(surface.solid.faces),
+            "n_faces": len(surface.input_mesh.faces),
             "sha256": surface.sha256,
         },
         reference_point=tuple(float(x) for x in surface.reference_point),

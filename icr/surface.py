@@ -107,6 +107,14 @@ class ContactSurface:
         return self.mesh if self.base is None else self.base.mesh
 
     @property
+    def input_mesh(self) -> trimesh.Trimesh:
+        """The mesh as loaded (the root of the chain of surfaces built on it)."""
+        root = self
+        while root.base is not None:
+            root = root.base
+        return root.mesh
+
+    @property
     def physical(self) -> ContactSurface:
         """The surface the fingers touch in physics: the object's own for a fingertip surface,
         this one otherwise (a refined mesh is the same solid)."""

@@ -137,6 +137,10 @@ def sample_controls(
             faces = gen.choice(cand, size=n_fingers, replace=False, p=p)
             pts = _points_on_faces(surface, faces, gen)
             if surface.kind == "fingertip":
+                # centres closer than a diameter are fingers overlapping: no grasp a hand makes
+                gaps = np.linalg.norm(pts[:, None] - pts[None], axis=2) + np.eye(len(pts))
+                if gaps.min() < 2 * surface.finger_radius:
+                    continue
                 g = fingertip_grasp(proximity, surface, "control", faces, pts)
             else:
                 g = _grasp(surface, "control", faces, pts)
