@@ -352,7 +352,9 @@ def _study_markdown(report) -> str:
         "",
         f"Seed {report.settings['seed']}; versions {report.versions}.",
         "",
-        "## Alpha sweep (face coverage, reachable faces)",
+        f"## Alpha sweep (face coverage, fingertips of radius "
+        f"{report.settings['finger_radius_m'] * 1e3:.3g} mm, objective "
+        f"{report.settings['objective']})",
         "",
         "| alpha | Q_r | region sizes | region areas (mm^2) | guaranteed grasps | tolerance (mm) |",
         "|---|---|---|---|---|---|",
