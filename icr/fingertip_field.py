@@ -61,11 +61,6 @@ class ContactSets:
         """Number of object faces touched from each face, ``(f,) int``."""
         return (self.touched >= 0).sum(axis=1)
 
-    def patch(self, faces) -> np.ndarray:
-        """Sorted unique object faces touched from any of ``faces``."""
-        t = self.touched[np.asarray(faces, dtype=np.int64)].ravel()
-        return np.unique(t[t >= 0])
-
 
 def _barycentric(points, triangles):
     a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]

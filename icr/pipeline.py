@@ -357,28 +357,26 @@ def analyse(
         spacing=spacing,
     )
     seed = settings.pop("seed", 0)
+    notes = []
     for attempt in range(_REFINE_RETRIES + 1):
         try:
-            run = {k: v for k, v in settings.items() if k != "_notes"}
-            p = run_pipeline(analysed, coverage=coverage, seed=seed, **run)
+            p = run_pipeline(analysed, coverage=coverage, seed=seed, **settings)
         except RegionError as exc:
             if coverage != "face" or attempt == _REFINE_RETRIES or "too large" not in str(exc):
                 raise
             if analysed.kind == "fingertip":
                 # the facets under a fingertip face turn its contact normal too far for this
                 # seed's optimum; the next seed's optimum may sit where they do not
-                note = (
+                notes.append(
                     f"seed {seed}'s optimum had no guarantee at every point of its fingertip "
-                    f"faces; the regions are those of seed {seed + 1}"
+                    f"faces; the regions are those of seed {(seed or 0) + 1}"
                 )
                 seed = (seed or 0) + 1
-                settings["_notes"] = (*settings.get("_notes", ()), note)
                 continue
             if surface.kind != "mesh":
                 raise
             analysed = surface.refined(0.5 * float(analysed.mesh.edges_unique_length.max()))
             continue
-        notes = settings.get("_notes", ())
         if notes:
             p = replace(p, result=replace(p.result, warnings=(*p.result.warnings, *notes)))
         return p

@@ -69,9 +69,6 @@ class ContactSurface:
         are sampled on each face's central sixteenth (:data:`SEED_SHRINK`), where a grasp's
         finger sits; faces split by :meth:`subdivided` are sampled whole. None: the face's
         own corners.
-    tip_faces : (n,) int or None
-        Face of :attr:`fingertip` that each face lies in (after :meth:`subdivided`); None:
-        the same face.
     seedable : (n,) bool or None
         Faces Algorithm 1 and 2 may choose (regions may still grow over the others); None:
         every valid face. On a fingertip surface, those whose contacts' wrenches stay within
@@ -96,15 +93,9 @@ class ContactSurface:
     finger_radius: float = 0.0
     source_faces: np.ndarray | None = None
     base: ContactSurface | None = None
-    tip_faces: np.ndarray | None = None
     touched: np.ndarray | None = None
     seedable: np.ndarray | None = None
     fingertip: object | None = None
-
-    @property
-    def solid(self) -> trimesh.Trimesh:
-        """The object's own mesh (the fingertips touch it; physics holds it)."""
-        return self.mesh if self.base is None else self.base.mesh
 
     @property
     def input_mesh(self) -> trimesh.Trimesh:
@@ -399,7 +390,6 @@ class ContactSurface:
         def inherit(values):
             return None if values is None else np.asarray(values)[parent]
 
-        tip = parent if self.tip_faces is None else np.asarray(self.tip_faces)[parent]
         touched = wrenches = None
         if self.touched is not None:  # what the children touch, sampled again, with closure
             from .fingertip_field import contact_sets
@@ -430,7 +420,6 @@ class ContactSurface:
             else (parent if self.kind == "mesh" else None),
             base=self.base if self.base is not None else self,
             fingertip=self.fingertip,
-            tip_faces=tip if self.kind == "fingertip" else None,
             touched=touched,
             seedable=inherit(self.seedable),
             # the central child's centroid is its face's: the same contact, the same wrench,

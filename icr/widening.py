@@ -301,7 +301,6 @@ def widen_regions(
     *,
     coverage: str = "face",
     rng=0,
-    linear: bool = True,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> WideningResult:
     """Among grasps of face quality at least ``min_quality``, the one whose regions have the
@@ -318,10 +317,8 @@ def widen_regions(
     coverage : {"face"}
         Only face coverage states a positioning tolerance.
     rng : numpy.random.Generator, int or None
-        Candidate order of the linearised search.
-    linear : bool
-        Also start from the grasp the linearised search reaches from each start
-        (:func:`linear_tolerance`); False: recentring only.
+        Candidate order of the linearised search (:func:`linear_tolerance`), whose end grasp
+        from each start is recentred as well as the start itself.
 
     Returns
     -------
@@ -357,7 +354,7 @@ def widen_regions(
             continue
         start_tol.append(first.score[0])
         tried = [first]
-        if len(g.faces) == 7 and linear:
+        if len(g.faces) == 7:
             moved = _linear_search(surface, g.faces, min_quality, gen, tolerances)
             counter[0] += 1
             cand = score_grasp(
