@@ -146,7 +146,7 @@ def run_pipeline(
     certified_seeds = coverage == "face" and surface.touched is not None
     if certified_seeds:
         # on a fingertip surface the faces' sampled contact sets only guide the search: Q is
-        # the face quality of the optimum's faces split and sampled again, with the closure
+        # the face quality of the optimum's faces split and sampled again (certified sets)
         from .widening import certified_face_quality
 
         t0 = time.perf_counter()
