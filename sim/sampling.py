@@ -87,31 +87,34 @@ def fingertip_grasp(proximity, surface, kind, tip_faces, centres) -> SampledGras
 def sample_region_grasps(surface, result, n: int, rng=None, proximity=None) -> list[SampledGrasp]:
     """Grasps with one contact per region of ``result``.
 
-    With ``coverage="face"`` each contact is uniform by area on its region's faces (every such
-    point carries the guarantee); with ``"centroid"`` it is a face centroid, faces drawn by area.
-    On a fingertip surface the samples are sphere centres, turned into contacts with
-    ``proximity`` (:func:`fingertip_grasp`).
+    When the result has aim points, the first grasp is the one a robot would make: every
+    finger at its region's aim point. The others are random: with ``coverage="face"`` each
+    contact is uniform by area on its region's faces (every such point carries the
+    guarantee); with ``"centroid"`` it is a face centroid, faces drawn by area. On a fingertip
+    surface the samples are sphere centres, turned into contacts with ``proximity``
+    (:func:`fingertip_grasp`).
     """
     gen = as_rng(rng)
-    if surface.kind == "fingertip":
-        regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
-        area = surface.mesh.area_faces
-        out = []
-        for _ in range(n):
-            faces = np.array([gen.choice(r, p=area[r] / area[r].sum()) for r in regions])
-            centres = _points_on_faces(surface, faces, gen)
-            out.append(fingertip_grasp(proximity, surface, "icr", faces, centres))
-        return out
     regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
     area = surface.mesh.area_faces
+    tips = surface.kind == "fingertip"
     out = []
-    for _ in range(n):
-        faces = np.array([gen.choice(r, p=area[r] / area[r].sum()) for r in regions])
-        if result.coverage == "face":
-            points = _points_on_faces(surface, faces, gen)
+    if n and result.aim_points is not None:
+        aims = icr.aim_points(surface, result.regions)
+        points = np.asarray(result.aim_points, dtype=float)
+        if tips:
+            out.append(fingertip_grasp(proximity, surface, "icr", aims.faces, points))
         else:
-            points = surface.points[faces]
-        out.append(_grasp(surface, "icr", faces, points))
+            out.append(_grasp(surface, "icr", aims.faces, points))
+    while len(out) < n:
+        faces = np.array([gen.choice(r, p=area[r] / area[r].sum()) for r in regions])
+        if tips:
+            centres = _points_on_faces(surface, faces, gen)
+            out.append(fingertip_grasp(proximity, surface, "icr", faces, centres))
+        elif result.coverage == "face":
+            out.append(_grasp(surface, "icr", faces, _points_on_faces(surface, faces, gen)))
+        else:
+            out.append(_grasp(surface, "icr", faces, surface.points[faces]))
     return out
 
 

@@ -258,3 +258,13 @@ def test_weakest_direction_of_force_closure_meets_the_nearest_facet():
     facets = icr.hull_facets(w)
     # along -u the hull extends exactly Q from the origin
     np.testing.assert_allclose((w @ -u).max(), facets.quality, rtol=1e-9)
+
+
+def test_the_first_sampled_grasp_is_aimed_at_the_aim_points():
+    result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, coverage="face", seed=1)
+    surface = icr.load_analysed_surface(result)
+    grasps = sim.sample_region_grasps(surface, result, 3, rng=0)
+    np.testing.assert_array_equal(grasps[0].points, np.asarray(result.aim_points))
+    # the aim grasp is one of the guaranteed ones
+    assert grasps[0].quality >= result.min_quality
+    assert not np.array_equal(grasps[1].points, grasps[0].points)
