@@ -128,10 +128,10 @@ _INNER = (
 )
 
 
-def _vertex_ring(object_mesh, touched, *, coplanar: bool = False) -> np.ndarray:
-    """Every object face sharing a vertex with a face of each row (padded with -1); with
-    ``coplanar``, only those in the plane of the face they touch (the pieces of one face of a
-    refined mesh: no other normal, so no wider cone)."""
+def _coplanar_ring(object_mesh, touched) -> np.ndarray:
+    """Each row with the object faces that share a vertex with one of its faces and lie in that
+    face's plane (the pieces of one face of a refined mesh: no other normal, so no wider cone),
+    padded with -1."""
     tris = np.asarray(object_mesh.faces)
     vf = np.asarray(object_mesh.vertex_faces)
     normals = np.asarray(object_mesh.face_normals)
@@ -140,10 +140,9 @@ def _vertex_ring(object_mesh, touched, *, coplanar: bool = False) -> np.ndarray:
     for t in touched:
         t = t[t >= 0]
         cand = vf[tris[t]]  # (k, 3, d) faces around each touched face's corners
-        if coplanar:
-            n = normals[np.maximum(cand, 0)]  # (k, 3, d, 3)
-            same = np.einsum("kvdx,kx->kvd", n, normals[t]) > 1 - 1e-12
-            cand = np.where(same & (cand >= 0), cand, -1)
+        n = normals[np.maximum(cand, 0)]  # (k, 3, d, 3)
+        same = np.einsum("kvdx,kx->kvd", n, normals[t]) > 1 - 1e-12
+        cand = np.where(same & (cand >= 0), cand, -1)
         ring = np.unique(np.concatenate([t, cand.ravel()]))
         ring = ring[ring >= 0]
         rows.append(ring)
@@ -162,7 +161,7 @@ def contact_sets(
     vertex_contacts=None,
     vertex_contact_faces=None,
     inner=_INNER,
-    closure: str | None = "coplanar",
+    coplanar: bool = True,
 ) -> ContactSets:
     """The object faces touched by fingertips centred on each of the given faces.
 
@@ -177,12 +176,13 @@ def contact_sets(
         Nearest object points of the vertices and their faces, when known.
     inner : (s, 3) float
         Barycentric samples inside each face, beside its vertices, edge midpoints and centroid.
-    closure : {"coplanar", "ring", None}
-        Add the object faces sharing a vertex with a touched one: all of them (``"ring"``), or
-        those in its plane (``"coplanar"``: the other pieces of a refined face). Without any,
-        12 of 5,000 random centres on the knight's usable faces (4 mm fingertips) touched a
-        face the samples missed, all of them within the ring; with the ring none did, but its
-        wider cone of normals left no grasp a face guarantee.
+    coplanar : bool
+        Add the object faces in the plane of a touched face that share a vertex with it (the
+        other pieces of a refined face). Without it, 12 of 5,000 random centres on the
+        knight's usable faces (4 mm fingertips) touched a face the samples missed, all of
+        them sharing a vertex with a recorded one; adding every such face removed the misses
+        but its wider cone of normals left no grasp a face guarantee, so only the coplanar
+        ones are added.
 
     Returns
     -------
@@ -225,8 +225,8 @@ def contact_sets(
     width = int((per_face < np.iinfo(np.int64).max).sum(axis=1).max())
     touched = per_face[:, :width]
     touched[touched == np.iinfo(np.int64).max] = -1
-    if closure:
-        touched = _vertex_ring(object_mesh, touched, coplanar=closure == "coplanar")
+    if coplanar:
+        touched = _coplanar_ring(object_mesh, touched)
     cent = near[m : m + len(faces)]
     gap = cent - verts[faces].mean(axis=1)
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)

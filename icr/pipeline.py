@@ -107,16 +107,14 @@ def run_pipeline(
     objective: str = "quality",
     n_starts: int = DEFAULT_STARTS,
     refine_levels: int = 2,
-    contact_filter: dict | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> Pipeline:
     """Run Algorithms 1-3 (and the tolerance objective) on a loaded surface; see
     :func:`compute_icr`.
 
-    ``contact_filter`` describes how ``surface`` was restricted (:meth:`ContactSurface.restricted`)
-    and is recorded in the result. With face coverage the regions are finally grown on the
-    surface with their neighbourhoods split ``refine_levels`` times
-    (:func:`icr.widening.certify_regions`), and the result indexes that surface.
+    With face coverage the regions are finally grown on the surface with their neighbourhoods
+    split ``refine_levels`` times (:func:`icr.widening.certify_regions`), and the result
+    indexes that surface.
     """
     from .errors import ParameterError, RegionError, check_range
     from .regions import COVERAGES
@@ -145,12 +143,12 @@ def run_pipeline(
     searched = surface
     certified_seeds = coverage == "face" and surface.touched is not None
     if certified_seeds:
-        # on a fingertip surface the faces' sampled contact sets only guide the search: Q is
-        # the face quality of the optimum's faces split and sampled again (certified sets)
+        # on a fingertip surface the cores' contact sets only guide the search: Q is the face
+        # quality of the optimum's faces split and sampled again (the certified sets)
         from .widening import certified_face_quality
 
         t0 = time.perf_counter()
-        q_cert, _ = certified_face_quality(surface, opt.grasp, refine_levels, tolerances)
+        q_cert = certified_face_quality(surface, opt.grasp, refine_levels, tolerances)
         if q_cert <= tolerances.no_closure_quality:
             raise RegionError(
                 f"the grasp's faces are too large for a guarantee at every point of them (face "
@@ -178,7 +176,6 @@ def run_pipeline(
         widening = widen_regions(
             surface, [opt.grasp, *more], regions.min_quality, rng=rng, tolerances=tolerances
         )
-        grasp = widening.grasp
         timings["tolerance_search"] = time.perf_counter() - t0
     if coverage == "face":  # follow the zones inside faces, then measure
         from .widening import certify_best
@@ -245,7 +242,6 @@ def run_pipeline(
         timings_s=timings,
         warnings=tuple(notes),
         version=_version(),
-        contact_filter=contact_filter,
         tolerance=None if aims is None else aims.to_dict(),
         surface=described,
         objective=objective,

@@ -53,13 +53,6 @@ class AimPoints:
         return {"radii_m": finite, "min_m": low if np.isfinite(low) else None}
 
 
-def _segment_distances(point, a, b) -> np.ndarray:
-    """Distances from ``point`` to the segments ``a[k]``-``b[k]``."""
-    ab = b - a
-    t = np.clip(np.einsum("kd,kd->k", point - a, ab) / np.einsum("kd,kd->k", ab, ab), 0, 1)
-    return np.linalg.norm(a + t[:, None] * ab - point, axis=1)
-
-
 def _point_segment_distances(points, a, b) -> np.ndarray:
     """Distances from each of ``points`` (m, 3) to each segment ``a[k]``-``b[k]``, ``(m, b)``."""
     ab = b - a  # (b, 3)
@@ -82,9 +75,8 @@ def boundary_distance(surface, point, region) -> float:
     if seg.size == 0:
         return np.inf
     verts = np.asarray(surface.mesh.vertices)
-    return float(
-        _segment_distances(np.asarray(point, float), verts[seg[:, 0]], verts[seg[:, 1]]).min()
-    )
+    point = np.asarray(point, dtype=float)[None]
+    return float(_point_segment_distances(point, verts[seg[:, 0]], verts[seg[:, 1]]).min())
 
 
 def region_tolerances(surface, seed_faces, regions) -> np.ndarray:

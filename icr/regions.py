@@ -88,6 +88,26 @@ def face_reach(surface: ContactSurface, normals) -> np.ndarray:
     return surface.least_reach(normals)
 
 
+def zone_members(reach, min_quality, incident, valid) -> list[np.ndarray]:
+    """Faces whose reach along every facet at finger ``i`` is at least ``min_quality``, for each
+    finger: ``(n,) bool`` each.
+
+    Parameters
+    ----------
+    reach : (n, f) float
+        Reach of every face along every facet normal.
+    incident : list of (m_i,) int
+        Facets containing each finger.
+    valid : (n,) bool
+    """
+    ok = (reach >= min_quality) & valid[:, None]
+    if len(incident) == 7 and reach.shape[1] == 7:
+        # a simplex: finger i lies on every facet but the one opposite it
+        count = ok.sum(axis=1)
+        return [(count == 7) | ((count == 6) & ~ok[:, i]) for i in range(7)]
+    return [np.all(ok[:, inc], axis=1) for inc in incident]
+
+
 def grow_region(surface: ContactSurface, seed: int, member: np.ndarray) -> tuple[int, ...]:
     """Faces reached from ``seed`` over edge neighbours through ``member`` faces, in
     breadth-first order (the seed first)."""
@@ -184,8 +204,7 @@ def compute_regions(
             )
         q_r = float(min(min_quality, q))
     regions = []
-    for i, seed in enumerate(faces):
-        member = np.all(reach[:, incident[i]] >= q_r, axis=1) & surface.valid
+    for seed, member in zip(faces, zone_members(reach, q_r, incident, surface.valid), strict=True):
         member[seed] = True  # reach >= q >= q_r there; rounding of alpha * q must not drop it
         regions.append(grow_region(surface, int(seed), member))
     zone_normals = [facets.normals[inc] for inc in incident]

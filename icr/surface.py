@@ -74,7 +74,7 @@ class ContactSurface:
         every valid face. On a fingertip surface, those whose contacts' wrenches stay within
         :data:`MAX_CONTACT_SPREAD` of the centroid's.
     fingertip : icr.fingertip.FingertipSurface or None
-        The fingertip-centre geometry behind a ``"fingertip"`` surface (contacts, bounds).
+        The fingertip-centre geometry behind a ``"fingertip"`` surface (vertices' contacts).
     """
 
     mesh: trimesh.Trimesh
@@ -128,7 +128,7 @@ class ContactSurface:
         if self.touched is None:
             return self.vertex_wrenches[faces]
         t = self.touched[faces]
-        t = np.where(t < 0, t[:, :1], t)
+        t = np.where(t < 0, t[:, :1], t)  # pad with the first face: the same hull
         return self.base.vertex_wrenches[t].reshape(len(faces), -1, 6)
 
     def generator_affine(self, faces) -> np.ndarray:
@@ -244,7 +244,7 @@ class ContactSurface:
             points, self.normals[faces], self.reference_point, self.torque_length
         )
 
-    def refined(self, max_edge: float, tolerances: Tolerances = DEFAULT_TOLERANCES):
+    def refined(self, max_edge: float):
         """The same object with every face subdivided until no edge is longer than ``max_edge``.
 
         A subdivided face keeps its plane and normal, so the contact wrenches of every point are
@@ -309,7 +309,7 @@ class ContactSurface:
         tri = np.asarray(tips.vertices)[np.asarray(tips.faces)]
         centre = tri.mean(axis=1, keepdims=True)
         core = (centre + (tri - centre) * SEED_SHRINK).reshape(-1, 3)
-        sets = contact_sets(self.mesh, core, np.arange(len(core)).reshape(-1, 3), closure=None)
+        sets = contact_sets(self.mesh, core, np.arange(len(core)).reshape(-1, 3), coplanar=False)
         mesh = tips.to_trimesh()
         normals = -np.asarray(mesh.face_normals, dtype=float)
         area = mesh.area_faces
@@ -317,12 +317,7 @@ class ContactSurface:
         wrenches = contact_wrenches(
             sets.centroid_contacts, sets.centroid_normals, self.reference_point, self.torque_length
         )
-        # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
-        # keep Algorithms 1 and 2 off them (the optimum sits where the normal turns fastest)
-        gen = self.vertex_wrenches[np.where(sets.touched < 0, sets.touched[:, :1], sets.touched)]
-        spread = np.linalg.norm(gen.reshape(len(gen), -1, 6) - wrenches[:, None], axis=2).max(1)
-        seedable = spread <= MAX_CONTACT_SPREAD
-        return _analysed(
+        surface = _analysed(
             self,
             mesh,
             normals=normals,
@@ -334,19 +329,23 @@ class ContactSurface:
             fingertip=tips,
             touched=sets.touched,
             wrenches=wrenches,
-            seedable=seedable,
         )
+        # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
+        # keep Algorithms 1 and 2 off them (the optimum sits where the normal turns fastest)
+        every = np.arange(surface.n_faces)
+        spread = np.linalg.norm(surface.generators(every) - wrenches[:, None], axis=2).max(axis=1)
+        return replace(surface, seedable=spread <= MAX_CONTACT_SPREAD)
 
     def subdivided(self, faces, levels: int = 2):
         """This surface with the given faces split into four, ``levels`` times over.
 
-        Every child is coplanar with its face and inherits its normal (and on a fingertip
-        surface the object faces it touches), so the wrenches of every point are unchanged,
-        and the midpoint split keeps each face's centroid as the centroid of its central
-        child. Inside the split set faces still share edges; along its border the children
-        meet their unsplit neighbours in T-junctions, across which regions do not grow (the
-        border then counts as a region boundary, which only understates tolerances). Regions
-        use it to follow the zones' boundaries inside faces.
+        Every child is coplanar with its face and inherits its normal, so the wrenches of every
+        point are unchanged (on a fingertip surface the object faces each child touches are
+        sampled again, on the whole child), and the midpoint split keeps each face's centroid
+        as the centroid of its central child. Inside the split set faces still share edges;
+        along its border the children meet their unsplit neighbours in T-junctions, across
+        which regions do not grow (the border then counts as a region boundary, which only
+        understates tolerances). Regions use it to follow the zones' boundaries inside faces.
 
         Returns
         -------
@@ -391,7 +390,7 @@ class ContactSurface:
             return None if values is None else np.asarray(values)[parent]
 
         touched = wrenches = None
-        if self.touched is not None:  # what the children touch, sampled again, with closure
+        if self.touched is not None:  # what the children touch, sampled again
             from .fingertip_field import contact_sets
 
             children = np.flatnonzero(split)
@@ -451,11 +450,11 @@ class ContactSurface:
 
 MAX_CONTACT_SPREAD = 0.05
 """Largest distance (scaled wrench norm) from a fingertip face's centroid wrench to the wrenches
-of its contacts for the face to be a contact candidate. Frictionless qualities here are 0.07
-to 0.13, so a face whose contacts stray further spends most of any ``Q_r`` on itself; at 0.05
-Algorithm 2's optimum on the box (8 mm fingertips) had face quality 0.075 and regions 1.0 mm
-in tolerance, where with no limit its optimum sat on the rounded edges and had none. Regions
-still grow over every face."""
+of its contacts for Algorithms 1 and 2 to choose the face. Frictionless qualities here are 0.03
+to 0.13, so a face whose contacts stray further spends most of any ``Q_r`` on itself. On the
+box with 8 mm fingertips (alpha 0.5, seed 0) Algorithm 2's optimum with no limit sat on the
+rounded edges and had no face guarantee (face quality -0.193); with 0.05 it has Q_r 0.042 and
+4.5 mm of tolerance (``scripts/tolerance_table.py``). Regions still grow over every face."""
 
 SEED_SHRINK = 0.25
 """A face's central child after two midpoint splits is the face shrunk by this about its

@@ -14,23 +14,26 @@ checked exactly, as Algorithm 3 checks any grasp. The search:
 1. Starts: the locally optimal grasp of Algorithm 2, and further locally optimal grasps from
    other random starts (each is a different trade-off: different faces, different slack in the
    hull's facets).
-2. Recentring, from each start: grow the regions at ``Q_r``, find each region's aim point (the
-   point farthest from its boundary) and move the contact of the finger with the smallest
-   tolerance to it, then the next finger, ... A move changes the hull, hence every zone; it is
-   kept only if it keeps face quality >= ``Q_r`` and raises the smallest tolerance (then the
+2. From each start, a swap search (Algorithm 2's moves) on the tolerance linearised about the
+   contacts (:func:`linear_tolerance`), whose end grasp is a further candidate.
+3. Recentring, from each candidate: estimate the regions at ``Q_r``, find each region's aim
+   point (the point farthest from its boundary) and move the contact of the finger with the
+   smallest tolerance to it, then the next finger, ... A move changes the hull, hence every
+   zone; it is kept only if it stays feasible and raises the smallest tolerance (then the
    mean, to break ties). Rounds repeat until no move helps.
+4. The search compares estimates (:func:`_estimate`); its best few grasps and Algorithm 2's
+   are then measured exactly on faces split about their regions (:func:`certify_regions`)
+   and the widest is kept (:func:`certify_best`), never narrower than Algorithm 2's.
 
 Moving a contact into the middle of its region moves it away from the zone's boundary, where
 the slack of the grasp's facets is largest; the new hull's facets pass through that contact,
-so the zones shift with it. Recentring is a fixed-point search on this; the result is the best
-grasp met, never worse than the start by construction.
+so the zones shift with it.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import partial
 
 import numpy as np
 
@@ -39,7 +42,7 @@ from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .positioning import AimPoints, aim_points
 from .quality import face_quality, hull_facets
-from .regions import Regions, face_reach, grow_region
+from .regions import Regions, face_reach, grow_region, zone_members
 from .surface import ContactSurface
 
 _MAX_ROUNDS = 12
@@ -73,11 +76,7 @@ class WideningResult:
     Attributes
     ----------
     grasp : Grasp
-        The chosen grasp (its ``face_quality`` is at least ``regions.min_quality``).
-    regions : Regions
-        Its regions at the required quality.
-    aims : AimPoints
-        Aim points of the regions and the tolerance about each.
+        The grasp with the widest estimated regions.
     start_tolerances : tuple of float
         Smallest tolerance of each start before recentring (the first is Algorithm 2's grasp).
     history : tuple of float
@@ -90,8 +89,6 @@ class WideningResult:
     """
 
     grasp: Grasp
-    regions: Regions
-    aims: AimPoints
     start_tolerances: tuple[float, ...]
     history: tuple[float, ...]
     evaluations: int
@@ -134,15 +131,10 @@ def score_grasp(
         reach = surface.wrenches @ facets.normals.T
     else:
         reach = face_reach(surface, facets.normals)
-    ok = (reach >= min_quality) & surface.valid[:, None]  # (n, facets)
-    simplex = len(faces) == 7  # finger i lies on every facet but the one opposite it
-    count = ok.sum(axis=1) if simplex else None
     regions = []
-    for i, seed in enumerate(faces):
-        if simplex:
-            member = (count == 7) | ((count == 6) & ~ok[:, i])
-        else:
-            member = np.all(ok[:, incident[i]], axis=1)
+    for seed, member in zip(
+        faces, zone_members(reach, min_quality, incident, surface.valid), strict=True
+    ):
         member[seed] = True
         regions.append(grow_region(surface, int(seed), member))
     grasp = Grasp(tuple(int(f) for f in faces), facets.quality, fq)
@@ -246,33 +238,39 @@ def _linear_search(surface, faces, min_quality, rng, tolerances):
     return faces
 
 
-def _feasibility(surface) -> str:
-    return "centroid" if surface.touched is not None else "face"
+def _estimate(surface, faces, min_quality, tolerances) -> Candidate | None:
+    """The search's estimate of a grasp's regions. On flat faces regions are admitted by their
+    centroids (whole faces would understate them by up to a face) and grasps by their face
+    quality; on a fingertip surface by the contact sets of the faces' cores (a centroid alone
+    ignores how far the contact normal turns under a face) and by their quality (the cores'
+    face quality is itself an estimate: certification decides)."""
+    tips = surface.touched is not None
+    return score_grasp(
+        surface,
+        faces,
+        min_quality,
+        tolerances,
+        membership="face" if tips else "centroid",
+        feasible="centroid" if tips else "face",
+    )
 
 
-def _membership(surface) -> str:
-    """How the search estimates regions: on flat faces by their centroids (whole faces would
-    understate them by up to a face); on a fingertip surface by the contact sets of the faces'
-    cores (a centroid alone ignores how far the contact normal turns under the face)."""
-    return "face" if surface.touched is not None else "centroid"
-
-
-def certified_face_quality(surface, grasp: Grasp, levels: int, tolerances=DEFAULT_TOLERANCES):
+def certified_face_quality(
+    surface, grasp: Grasp, levels: int, tolerances=DEFAULT_TOLERANCES
+) -> float:
     """Face quality of a grasp whose faces are split ``levels`` times and sampled again (on a
-    fingertip surface the children's contact sets, with the closure, are the guarantee's), and
-    the grasp on that surface: ``(face quality, Grasp)``."""
+    fingertip surface the children's contact sets are the guarantee's, as in
+    :func:`certify_regions`); ``-inf`` if its wrenches span less than R^6."""
     fine, _, central = surface.subdivided(np.asarray(grasp.faces), levels)
     faces = central[np.asarray(grasp.faces)]
     facets = hull_facets(fine.wrenches[faces], tolerances)
     if facets is None:
-        return -np.inf, grasp
-    fq = face_quality(facets, fine.generators(faces))
-    return float(fq), Grasp(tuple(int(f) for f in faces), facets.quality, float(fq))
+        return -np.inf
+    return float(face_quality(facets, fine.generators(faces)))
 
 
 def _recentre(surface, start: Candidate, min_quality, tolerances, counter, history):
     best = start
-    score = partial(score_grasp, membership=_membership(surface), feasible=_feasibility(surface))
     for _ in range(_MAX_ROUNDS):
         improved = False
         order = np.argsort(best.aims.radii, kind="stable")
@@ -283,7 +281,7 @@ def _recentre(surface, start: Candidate, min_quality, tolerances, counter, histo
             trial = np.array(best.grasp.faces)
             trial[i] = target
             counter[0] += 1
-            cand = score(surface, trial, min_quality, tolerances)
+            cand = _estimate(surface, trial, min_quality, tolerances)
             if cand is not None and cand.score > best.score:
                 best = cand
                 history.append(best.score[0])
@@ -342,14 +340,7 @@ def widen_regions(
     gen = as_rng(rng)
     for g in starts:
         counter[0] += 1
-        first = score_grasp(
-            surface,
-            g.faces,
-            min_quality,
-            tolerances,
-            membership=_membership(surface),
-            feasible=_feasibility(surface),
-        )
+        first = _estimate(surface, g.faces, min_quality, tolerances)
         if first is None:
             continue
         start_tol.append(first.score[0])
@@ -357,14 +348,7 @@ def widen_regions(
         if len(g.faces) == 7:
             moved = _linear_search(surface, g.faces, min_quality, gen, tolerances)
             counter[0] += 1
-            cand = score_grasp(
-                surface,
-                moved,
-                min_quality,
-                tolerances,
-                membership=_membership(surface),
-                feasible=_feasibility(surface),
-            )
+            cand = _estimate(surface, moved, min_quality, tolerances)
             if cand is not None:
                 tried.append(cand)
         for cand in tried:
@@ -376,14 +360,6 @@ def widen_regions(
         raise ParameterError(
             f"no start grasp has a face quality of at least min_quality={min_quality:.4g}"
         )
-    regions = Regions(
-        faces=best.regions,
-        min_quality=float(min_quality),
-        alpha=float("nan"),
-        coverage="face",
-        zone_normals=best.zone_normals,
-        seconds=time.perf_counter() - t0,
-    )
     ranked, seen = [], set()
     for c in sorted(kept, key=lambda c: c.score, reverse=True):
         if c.grasp.faces not in seen:
@@ -391,8 +367,6 @@ def widen_regions(
             ranked.append(c.grasp)
     return WideningResult(
         grasp=best.grasp,
-        regions=regions,
-        aims=best.aims,
         start_tolerances=tuple(start_tol),
         history=tuple(history),
         evaluations=counter[0],
@@ -504,6 +478,8 @@ def certify_regions(
 
     from .regions import compute_regions
 
+    # the band is cut from the widest estimate (centroids, whatever the face quality): a
+    # region certified on split faces cannot grow past the band
     estimate = score_grasp(
         surface, grasp.faces, min_quality, tolerances, membership="centroid", feasible="any"
     )
