@@ -225,6 +225,8 @@ def run_pipeline(
             "path": surface.path,
             "n_faces": len(surface.input_mesh.faces),
             "sha256": surface.sha256,
+            "units": surface.units,
+            **({"body": surface.body} if surface.body else {}),
         },
         reference_point=tuple(float(x) for x in surface.reference_point),
         torque_length=surface.torque_length,
@@ -267,6 +269,8 @@ def compute_icr(
     max_edge: float | str | None = "auto",
     n_starts: int = DEFAULT_STARTS,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    units: str | None = None,
+    body: str | None = None,
 ) -> IcrResult:
     """Independent contact regions of a mesh, in one call.
 
@@ -300,6 +304,8 @@ def compute_icr(
     n_starts : int
         Further random starts of the tolerance objective.
     tolerances : Tolerances
+    units, body : str, optional
+        The file's units and which body to keep: see :func:`load_surface`.
 
     Returns
     -------
@@ -312,7 +318,13 @@ def compute_icr(
     """
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # recorded in the result instead
-        surface = load_surface(mesh_or_path, torque_length=torque_length, tolerances=tolerances)
+        surface = load_surface(
+            mesh_or_path,
+            torque_length=torque_length,
+            tolerances=tolerances,
+            units=units,
+            body=body,
+        )
     return analyse(
         surface,
         finger_radius=finger_radius,

@@ -139,6 +139,25 @@ def plot_quality_histogram(qualities, result: IcrResult, path, *, sampled: bool 
     return Path(path)
 
 
+def plot_region_quality(
+    surface: ContactSurface,
+    result: IcrResult,
+    path,
+    *,
+    samples: int = 1_000_000,
+    seed=0,
+    progress=None,
+):
+    """Score grasps of the regions (all of them when there are at most ``samples``, else a
+    seeded sample) and write their histogram; returns ``(path, qualities)``. ``progress`` is
+    called with the number of grasps scored after each batch."""
+    from .sampling import grasp_qualities, region_grasps
+
+    grasps = region_grasps(result.regions, limit=samples, rng=seed)
+    q = grasp_qualities(surface, grasps, progress=progress)
+    return plot_quality_histogram(q, result, path, sampled=result.n_grasps > samples), q
+
+
 def plot_tradeoff(rows, result: IcrResult, path):
     """Write a PNG of the guaranteed positioning tolerance against ``Q_r``, for both
     objectives (rows of :func:`icr.widening.tolerance_tradeoff`)."""

@@ -75,6 +75,10 @@ class ContactSurface:
         :data:`MAX_CONTACT_SPREAD` of the centroid's.
     fingertip : icr.fingertip.FingertipSurface or None
         The fingertip-centre geometry behind a ``"fingertip"`` surface (vertices' contacts).
+    units : str
+        The unit of the file's coordinates (``mesh`` is in metres): ``"m"``, ``"cm"``, ...
+    body : str or None
+        ``"largest"`` when the file held several disjoint bodies and the largest was kept.
     """
 
     mesh: trimesh.Trimesh
@@ -96,6 +100,8 @@ class ContactSurface:
     touched: np.ndarray | None = None
     seedable: np.ndarray | None = None
     fingertip: object | None = None
+    units: str = "m"
+    body: str | None = None
 
     @property
     def input_mesh(self) -> trimesh.Trimesh:
@@ -485,6 +491,8 @@ def _analysed(
         adjacency=np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2),
         watertight=origin.watertight,
         warnings=origin.warnings,
+        units=origin.units,
+        body=origin.body,
         **fields,
     )
 
@@ -575,6 +583,8 @@ def load_surface(
     *,
     torque_length: float | None = None,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    units: str | None = None,
+    body: str | None = None,
 ) -> ContactSurface:
     """Load a mesh and build its contact surface.
 
@@ -586,6 +596,12 @@ def load_surface(
         Torque scale lambda; default the largest distance from the reference point to a vertex.
     tolerances : Tolerances
         Numerical tolerances.
+    units : str, optional
+        The unit of the coordinates (``"m"``, ``"cm"``, ``"mm"``, ``"in"`` or another of
+        trimesh's unit names); default metres. The surface is in metres.
+    body : {None, "largest"}
+        A file with several disjoint bodies (vertex-connected parts) is refused unless
+        ``"largest"``, which keeps the largest by volume (its convex hull's when open).
 
     Returns
     -------
@@ -595,9 +611,10 @@ def load_surface(
     ------
     MeshError
         Missing or unreadable file, no triangle faces, NaN or infinite coordinates, no
-        non-degenerate face, or a watertight mesh of zero volume.
+        non-degenerate face, a watertight mesh of zero volume, several disjoint bodies, or
+        a size implausible for a hand (see :func:`check_plausible_size`).
     ParameterError
-        ``torque_length`` not a positive finite number.
+        ``torque_length`` not a positive finite number, unknown ``units`` or ``body``.
 
     Warns
     -----
@@ -619,12 +636,18 @@ def load_surface(
         )
     where = str(path) if path else "the mesh"
     notes = []
+    if units is not None:
+        mesh.apply_scale(_metres_per_unit(units))
+    if body not in (None, "largest"):
+        raise ParameterError(f"body must be None or 'largest'; got {body!r}")
+    mesh = _single_body(mesh, where, largest=body == "largest")
 
     areas = mesh.area_faces
     mean_area = float(areas.mean()) if len(areas) else 0.0
     valid = areas > tolerances.degenerate_area * mean_area
     if mean_area <= 0 or not valid.any():
         raise MeshError(f"{where} has no face of non-zero area; it is degenerate")
+    check_plausible_size(mesh, where, units or "m")
 
     scale = float(np.linalg.norm(mesh.extents))
     normals = -np.asarray(mesh.face_normals, dtype=float)
@@ -678,7 +701,85 @@ def load_surface(
         adjacency=np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2),
         watertight=watertight,
         warnings=tuple(notes),
+        units=units or "m",
+        body=body,
     )
+
+
+UNITS = ("m", "cm", "mm", "in")
+"""The units of ``--units``: trimesh's names for metres, centimetres, millimetres, inches."""
+
+PLAUSIBLE_SIZE = (0.005, 2.0)
+"""Smallest and largest object a hand can grasp, metres across (largest bounding-box side)."""
+
+
+def _metres_per_unit(units: str) -> float:
+    try:
+        return float(trimesh.units.unit_conversion(units, "meters"))
+    except (KeyError, ValueError, TypeError):
+        raise ParameterError(
+            f"units must be one of {', '.join(UNITS)} (or another unit trimesh knows); "
+            f"got {units!r}"
+        ) from None
+
+
+def check_plausible_size(mesh: trimesh.Trimesh, where: str, units: str = "m") -> None:
+    """Refuse an object too large or too small for a hand (:data:`PLAUSIBLE_SIZE`), naming
+    the units that would make it plausible: a file in millimetres read as metres is 1000
+    times too large, and every mass, force and tolerance derived from it is meaningless."""
+    size = float(np.max(mesh.extents))
+    low, high = PLAUSIBLE_SIZE
+    if low <= size <= high:
+        return
+    given = size / _metres_per_unit(units)  # in the file's own numbers
+    fits = [
+        (abs(np.log(given * _metres_per_unit(u) / 0.1)), u)
+        for u in UNITS
+        if u != units and low <= given * _metres_per_unit(u) <= high
+    ]
+    hint = (
+        f"if its coordinates are in {min(fits)[1]}, pass --units {min(fits)[1]}"
+        if fits
+        else "check its units (--units m|cm|mm|in)"
+    )
+    raise MeshError(
+        f"{where} is {size:.4g} m across, implausible for a hand-held object "
+        f"({low * 1e3:g} mm to {high:g} m); {hint}"
+    )
+
+
+def _body_volume(part: trimesh.Trimesh) -> float:
+    if part.is_watertight:
+        return abs(float(part.volume))
+    try:
+        return float(part.convex_hull.volume)
+    except Exception:  # a flat or degenerate part has no hull: it holds no volume
+        return 0.0
+
+
+def _single_body(mesh: trimesh.Trimesh, where: str, *, largest: bool) -> trimesh.Trimesh:
+    """The mesh itself when it is one body (its faces connected through shared vertices);
+    the largest body by volume when ``largest``; else a refusal naming ``--body largest``."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(mesh.vertices)
+    e = np.asarray(mesh.edges, dtype=np.int64)
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    face_label = label[mesh.faces[:, 0]]
+    bodies = np.unique(face_label)
+    if len(bodies) == 1:
+        return mesh
+    if not largest:
+        raise MeshError(
+            f"{where} holds {len(bodies)} disjoint bodies; analyse one object per file, "
+            "or pass --body largest to keep the largest by volume"
+        )
+    parts = [mesh.submesh([np.flatnonzero(face_label == b)], append=True) for b in bodies]
+    volumes = [_body_volume(p) for p in parts]
+    keep = parts[int(np.argmax(volumes))]
+    return trimesh.Trimesh(keep.vertices, keep.faces, process=True)
 
 
 def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurface:
@@ -706,7 +807,12 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         raise ResultFileError("the result names no mesh file; pass the mesh explicitly")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        base = load_surface(source, torque_length=result.torque_length)
+        base = load_surface(
+            source,
+            torque_length=result.torque_length,
+            units=result.mesh.get("units"),
+            body=result.mesh.get("body"),
+        )
     if base.n_faces != result.mesh.get("n_faces"):
         raise ResultFileError(
             f"the mesh {source} has {base.n_faces} faces, the result was made on "

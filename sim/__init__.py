@@ -10,7 +10,13 @@ from .config import SimConfig
 from .placement import ObjectProximity, Placement, reachable_faces
 from .sampling import SampledGrasp, sample_controls, sample_region_grasps
 from .scene import Scene, build_scene, object_mass, preload_forces, resolve_config
-from .trials import FrictionalContactError, TrialResult, direction_set, run_trials
+from .trials import (
+    FrictionalContactError,
+    TrialResult,
+    direction_set,
+    recorded_mujoco_warnings,
+    run_trials,
+)
 from .validate import GraspOutcome, ValidationReport, simulate_grasps, surface_for_result, validate
 
 __all__ = [
@@ -28,6 +34,7 @@ __all__ = [
     "object_mass",
     "preload_forces",
     "reachable_faces",
+    "recorded_mujoco_warnings",
     "resolve_config",
     "run_trials",
     "sample_controls",

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -306,4 +307,5 @@ def run_study(
         "config": cfg.to_dict(),
         "mujoco": mujoco.__version__,
     }
-    return StudyReport(str(mesh_or_path), sweep, curves, settings, _versions(), pipelines)
+    name = base.path or (mesh_or_path if isinstance(mesh_or_path, str | Path) else "(a mesh)")
+    return StudyReport(str(name), sweep, curves, settings, _versions(), pipelines)

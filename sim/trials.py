@@ -4,11 +4,19 @@ A trial ramps the grip up and lets it settle (the preloads balance exactly for a
 grasp), then applies one perturbation wrench at the object's centre of mass through
 ``xfrc_applied`` for ``hold_time``. The object is held when its centre of mass moves less than
 ``max_translation * torque_length``, it turns less than ``max_rotation_deg``, and every finger
-keeps touching, through the hold.
+keeps touching, through the hold, and the simulation stayed stable.
+
+A trial is *unstable* when MuJoCo met NaN, infinite or huge accelerations: it then resets the
+state to the model's, where the object sits at its start pose and would look held. A reset shows
+as the simulation time running backwards, so a trial whose time is not the steps' or whose state
+is not finite is unstable and never held. MuJoCo's warnings go to
+:func:`recorded_mujoco_warnings` instead of its ``MUJOCO_LOG.TXT`` in the working folder.
 """
 
 from __future__ import annotations
 
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import mujoco
@@ -46,6 +54,8 @@ class TrialResult:
     contacts_kept : bool
         Every finger touched the object at every step of the hold.
     held : bool
+    unstable : bool
+        MuJoCo reset the simulation or its state left the finite numbers (never held).
     """
 
     direction: int
@@ -53,6 +63,38 @@ class TrialResult:
     max_rotation_deg: float
     contacts_kept: bool
     held: bool
+    unstable: bool = False
+
+
+_WARNINGS: list[str] = []
+_WARNINGS_LOCK = threading.Lock()
+_DEPTH = [0]
+
+
+def _record_warning(message: str) -> None:
+    with _WARNINGS_LOCK:
+        _WARNINGS.append(message)
+
+
+@contextmanager
+def recorded_mujoco_warnings():
+    """Within the block, MuJoCo's warnings are appended to the list it yields (from every
+    thread) instead of being printed and written to ``MUJOCO_LOG.TXT``."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_record_warning)
+    with _WARNINGS_LOCK:
+        start = len(_WARNINGS)
+        _DEPTH[0] += 1
+    seen: list[str] = []
+    try:
+        yield seen
+    finally:
+        mujoco.set_mju_user_warning(previous)
+        with _WARNINGS_LOCK:
+            seen.extend(_WARNINGS[start:])
+            _DEPTH[0] -= 1
+            if _DEPTH[0] == 0:  # the outermost block forgets them
+                _WARNINGS.clear()
 
 
 def direction_set(n: int, rng) -> np.ndarray:
@@ -176,12 +218,19 @@ def run_trials(
     control[:, :n_ramp, : model.nu] *= np.linspace(0, 1, n_ramp)[None, :, None]
     xfrc = model.nu + 6 * obj
     control[:, n_settle:, xfrc : xfrc + 6] = wrench[:, None, :]
-    state, sensordata = rollout.rollout(
-        model, datas, state0[None, :], control, control_spec=cspec, nstep=nstep
-    )
+    with recorded_mujoco_warnings():
+        state, sensordata = rollout.rollout(
+            model, datas, state0[None, :], control, control_spec=cspec, nstep=nstep
+        )
+    # a reset sends the time back to 0: each step must add one timestep to the start's
+    expected = d0.time + config.timestep * np.arange(1, nstep + 1)
+    unstable = ~np.isfinite(state).all(axis=(1, 2)) | ~np.isfinite(sensordata).all(axis=(1, 2))
+    unstable |= (np.abs(state[:, :, 0] - expected) > 0.5 * config.timestep).any(axis=1)
+    state = np.where(np.isfinite(state), state, 0.0)
 
     qpos = state[:, :, 1 : 1 + model.nq]  # FULLPHYSICS starts with time
     pos, quat = qpos[:, :, 0:3], qpos[:, :, 3:7]
+    quat = np.where(unstable[:, None, None], [1.0, 0.0, 0.0, 0.0], quat)  # zeroed NaNs
     com = scene.com
     com_world = pos + _rotate(quat / np.linalg.norm(quat, axis=-1, keepdims=True), com)
     com0 = d0.qpos[0:3] + _rotate(d0.qpos[3:7], com)
@@ -190,10 +239,11 @@ def run_trials(
     rot = _quat_angle_deg(quat[:, hold], d0.qpos[3:7]).max(axis=1)
     touching = (sensordata[:, hold, :] > 0).all(axis=(1, 2))
 
-    for k in range(len(wrench)):  # frictionless in fact: check the contacts at the end
-        mujoco.mj_setState(model, d0, state[k, -1], spec)
-        mujoco.mj_forward(model, d0)
-        max_dim = max(max_dim, contact_dims(model, d0))
+    with recorded_mujoco_warnings():
+        for k in np.flatnonzero(~unstable):  # frictionless in fact: the contacts at the end
+            mujoco.mj_setState(model, d0, state[k, -1], spec)
+            mujoco.mj_forward(model, d0)
+            max_dim = max(max_dim, contact_dims(model, d0))
     if max_dim > 1:
         raise FrictionalContactError(
             f"a contact with dim={max_dim} appeared: the harness models frictionless contacts "
@@ -203,9 +253,12 @@ def run_trials(
         (trans < config.max_translation * torque_length)
         & (rot < config.max_rotation_deg)
         & touching
+        & ~unstable
     )
     results = [
-        TrialResult(k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]))
+        TrialResult(
+            k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]), bool(unstable[k])
+        )
         for k in range(len(wrench))
     ]
     return results, max_dim

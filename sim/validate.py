@@ -27,6 +27,7 @@ from .trials import (
     TrialResult,
     direction_set,
     initial_contact_normals,
+    recorded_mujoco_warnings,
     run_trials,
     weakest_direction,
 )
@@ -55,6 +56,11 @@ class GraspOutcome:
         """Held in every direction (False when not placed)."""
         return self.placed and all(t.held for t in self.trials)
 
+    @property
+    def unstable(self) -> bool:
+        """MuJoCo went unstable in one of its trials (so it is not held)."""
+        return any(t.unstable for t in self.trials)
+
     def to_dict(self) -> dict:
         g = self.grasp
         return {
@@ -74,6 +80,7 @@ class GraspOutcome:
                 else {}
             ),
             "held": self.held if self.placed else None,
+            "unstable": self.unstable,
             "trials": [asdict(t) for t in self.trials],
         }
 
@@ -101,9 +108,11 @@ class ValidationReport:
             "placed": len(placed),
             "not_placed": len(rows) - len(placed),
             "held_all_directions": sum(o.held for o in placed),
-            "escaped": sum(not o.held for o in placed),
+            "escaped": sum(not o.held and not o.unstable for o in placed),
+            "unstable": sum(o.unstable for o in placed),
             "trials": sum(len(o.trials) for o in placed),
             "trials_held": sum(t.held for o in placed for t in o.trials),
+            "trials_unstable": sum(t.unstable for o in placed for t in o.trials),
         }
 
     @property
@@ -129,6 +138,7 @@ class ValidationReport:
             "max_contact_dim": self.max_contact_dim,
             "max_normal_excess_deg": self.max_normal_excess_deg,
             "trials": self.n_trials,
+            "unstable_trials": sum(t.unstable for o in self.outcomes for t in o.trials),
             "wall_time_s": self.seconds,
             "trials_per_second": self.n_trials / self.seconds if self.seconds > 0 else 0.0,
         }
@@ -206,10 +216,11 @@ def simulate_grasps(
     if n_workers == 1:
         proximity = proximity or ObjectProximity(surface.physical.mesh)
         results = []
-        for g in grasps:
-            results.append(_test_grasp(g, proximity, *job))
-            if progress:
-                progress(1)
+        with recorded_mujoco_warnings():
+            for g in grasps:
+                results.append(_test_grasp(g, proximity, *job))
+                if progress:
+                    progress(1)
     else:
         results = _test_in_pool(grasps, job, n_workers, progress)
     return [o for o, _ in results], max((dim for _, dim in results), default=0)
@@ -284,7 +295,8 @@ def _worker_init(job):
 
 
 def _worker_run(grasps):
-    return [_test_grasp(g, _WORKER["proximity"], *_WORKER["job"]) for g in grasps]
+    with recorded_mujoco_warnings():
+        return [_test_grasp(g, _WORKER["proximity"], *_WORKER["job"]) for g in grasps]
 
 
 def _test_in_pool(grasps, job, n_workers, progress):

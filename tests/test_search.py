@@ -82,6 +82,6 @@ def test_bad_parameters(box_surface):
 
 
 def test_fewer_faces_than_fingers():
-    box = _surface(trimesh.creation.box((1, 2, 3)))  # 12 faces
+    box = _surface(trimesh.creation.box((0.1, 0.2, 0.3)))  # 12 faces
     with pytest.raises(icr.ParameterError, match="fewer than n_fingers=13"):
         icr.find_force_closure_grasp(box, n_fingers=13)

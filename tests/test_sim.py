@@ -103,6 +103,27 @@ def test_frictional_contact_is_refused():
         )
 
 
+def test_unstable_trials_are_never_held_and_leave_no_log(tmp_path, monkeypatch):
+    # A push of 1e12 N on a cube of about a kilogram is far past anything MuJoCo can
+    # integrate: it meets a huge acceleration, resets the state (the cube back at its start
+    # pose, which alone would look held) and warns. A zero push is the stable reference.
+    monkeypatch.chdir(tmp_path)
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    config = sim.resolve_config(FAST, surface)
+    placement = sim.ObjectProximity(surface.mesh).place(points, normals, config.finger_radius)
+    scene = sim.build_scene(surface, points, normals, placement.centres, faces, config)
+    datas = [mujoco.MjData(scene.model)]
+    dirs = sim.direction_set(12, np.random.default_rng(0))
+    with sim.recorded_mujoco_warnings() as seen:
+        calm, _ = sim.run_trials(scene, dirs, 0.0, surface.torque_length, config, datas)
+        wild, _ = sim.run_trials(scene, dirs, 1e12, surface.torque_length, config, datas)
+    assert all(t.held and not t.unstable for t in calm)
+    assert all(t.unstable and not t.held for t in wild)
+    assert any("unstable" in m for m in seen)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
 def _contact_agreement(analysed, result, config, n):
     surface = analysed.physical
     config = sim.resolve_config(

@@ -55,7 +55,7 @@ def test_torque_length_override():
 
 
 def test_inverted_winding_is_reoriented_with_a_warning():
-    box = trimesh.creation.box((1, 2, 3))
+    box = trimesh.creation.box((0.1, 0.2, 0.3))
     flipped = trimesh.Trimesh(box.vertices, box.faces[:, ::-1], process=False)
     with pytest.warns(icr.MeshWarning, match="inverted winding"):
         s = icr.load_surface(flipped)
@@ -63,7 +63,7 @@ def test_inverted_winding_is_reoriented_with_a_warning():
 
 
 def test_inconsistent_winding_is_repaired_with_a_warning():
-    mesh = trimesh.creation.icosphere(3).apply_scale([1, 2, 3])
+    mesh = trimesh.creation.icosphere(3).apply_scale([0.1, 0.2, 0.3])
     faces = mesh.faces.copy()
     faces[::3] = faces[::3, ::-1]  # a third of the faces wound the wrong way
     bad = trimesh.Trimesh(mesh.vertices, faces, process=False)
@@ -143,7 +143,7 @@ def test_not_a_path_or_mesh():
 
 
 def test_degenerate_faces_are_never_candidates():
-    box = trimesh.creation.box((1, 2, 3))
+    box = trimesh.creation.box((0.1, 0.2, 0.3))
     # a zero-area sliver appended: vertices 0 and 1 and the midpoint of their segment
     v = np.vstack([box.vertices, (box.vertices[0] + box.vertices[1]) / 2])
     faces = np.vstack([box.faces, [[0, 1, len(v) - 1]]])
@@ -153,3 +153,63 @@ def test_degenerate_faces_are_never_candidates():
     assert s.n_faces == len(faces)
     assert not s.valid[-1] and s.valid[:-1].all()
     assert len(s.candidates) == len(faces) - 1
+
+
+# ---- units, size and bodies: meshes as datasets hold them ----
+
+
+def test_millimetre_mesh_is_refused_naming_units_and_loads_with_them(tmp_path, knight_surface):
+    path = tmp_path / "knight_mm.obj"
+    trimesh.load(MODELS / "knight.obj", force="mesh").apply_scale(1000.0).export(path)
+    with pytest.raises(icr.MeshError, match=r"59\.\d+ m across.*--units mm"):
+        icr.load_surface(path)
+    s = icr.load_surface(path, units="mm")
+    # the same solid in metres: the same reference point and torque length to rounding of
+    # the OBJ's printed digits (trimesh writes 8 significant digits: 1e-8 relative)
+    np.testing.assert_allclose(s.reference_point, knight_surface.reference_point, atol=1e-9)
+    assert s.torque_length == pytest.approx(knight_surface.torque_length, rel=1e-7)
+    assert s.units == "mm"
+
+
+def test_tiny_and_huge_objects_are_refused():
+    tiny = trimesh.creation.box((0.002, 0.003, 0.004))
+    with pytest.raises(icr.MeshError, match=r"0\.004 m across.*--units"):
+        icr.load_surface(tiny)
+    huge = trimesh.creation.box((1.0, 2.0, 3.0))
+    with pytest.raises(icr.MeshError, match=r"implausible for a hand-held object.*--units"):
+        icr.load_surface(huge)
+    # an inch box 4 x 5 x 6 is 0.1524 m across once read in inches
+    inches = icr.load_surface(trimesh.creation.box((4.0, 5.0, 6.0)), units="in")
+    assert np.max(inches.mesh.extents) == pytest.approx(6 * 0.0254, rel=1e-12)
+
+
+def test_unknown_units_are_a_parameter_error():
+    with pytest.raises(icr.ParameterError, match=r"units must be one of m, cm, mm, in"):
+        icr.load_surface(trimesh.creation.box((0.1, 0.1, 0.1)), units="furlong")
+
+
+def _two_bodies():
+    box = trimesh.creation.box((0.05, 0.05, 0.05))
+    ball = trimesh.creation.icosphere(2, radius=0.02).apply_translation([0.1, 0, 0])
+    return trimesh.util.concatenate([ball, box]), box, ball
+
+
+def test_two_bodies_are_refused_unless_the_largest_is_asked_for():
+    both, box, _ = _two_bodies()
+    with pytest.raises(icr.MeshError, match=r"2 disjoint bodies.*--body largest"):
+        icr.load_surface(both)
+    s = icr.load_surface(both, body="largest")
+    # the box (125 cm^3) is larger than the ball (about 33 cm^3): its 12 faces are kept
+    assert s.n_faces == len(box.faces) and s.body == "largest"
+    np.testing.assert_allclose(s.reference_point, 0.0, atol=1e-12)
+    with pytest.raises(icr.ParameterError, match=r"body must be None or 'largest'"):
+        icr.load_surface(both, body="all")
+
+
+def test_faces_touching_at_one_vertex_are_one_body(tmp_path):
+    # two triangles of a bow tie share vertex 0 only: one (open) body, not two
+    text = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv -0.05 0 0\nv 0 -0.05 0.01\nf 1 2 3\nf 1 4 5\n"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        s = icr.load_surface(_write(tmp_path, "bowtie.obj", text))
+    assert s.n_faces == 2

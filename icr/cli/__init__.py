@@ -1,0 +1,41 @@
+"""The ``icr`` command line: parse, call the library, print, write files; no algorithm here.
+
+One module per command. ``regions`` is the core's and never imports ``sim``; ``validate``,
+``run``, ``study`` and ``batch`` are physics commands (:mod:`.physics_options`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import IcrError
+from . import batch_command, regions_command, run_command, study_command, validate_command
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="icr", description="Independent contact regions for frictionless grasps."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    for command in (regions_command, validate_command, run_command, study_command, batch_command):
+        command.add_parser(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except IcrError as exc:
+        print(f"icr: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(
+            f"icr: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr
+        )
+        return 2
+    except KeyboardInterrupt:
+        print("icr: interrupted", file=sys.stderr)
+        return 130

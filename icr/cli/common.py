@@ -1,0 +1,201 @@
+"""What every command shares: the default model, loading, option types, the summary text."""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+from pathlib import Path
+
+from ..errors import IcrError
+from ..surface import UNITS
+
+DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "knight.obj"
+
+
+def default_mesh() -> Path:
+    if not DEFAULT_MODEL.is_file():
+        raise IcrError(
+            f"the bundled default model {DEFAULT_MODEL} is missing (install from a source checkout "
+            "with 'pip install -e .'); pass a MESH path instead"
+        )
+    return DEFAULT_MODEL
+
+
+def mesh_arg(args) -> Path:
+    return Path(args.mesh) if args.mesh else default_mesh()
+
+
+def load(mesh, args, torque_length=None):
+    """The object's surface with the command's ``--units`` and ``--body``."""
+    from ..surface import load_surface
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # kept in surface.warnings, printed with the result
+        return load_surface(mesh, torque_length=torque_length, units=args.units, body=args.body)
+
+
+def png(path):
+    """The picture path of a --plot option: PNG, the suffix added when missing."""
+    if path is None:
+        return None
+    p = Path(path)
+    if p.suffix == "":
+        return p.with_suffix(".png")
+    if p.suffix.lower() != ".png":
+        raise IcrError(f"--plot must name a .png file; got {path}")
+    return p
+
+
+def mm(x) -> str:
+    return "unbounded" if x is None else f"{x * 1e3:.3g}"
+
+
+def nonneg_int(text):
+    v = int(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text}")
+    return v
+
+
+def positive_int(text):
+    v = int(text)
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text}")
+    return v
+
+
+def positive_float(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text}") from None
+    if not v > 0 or v == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text}")
+    return v
+
+
+def add_mesh_options(p):
+    p.add_argument(
+        "--units",
+        choices=UNITS,
+        default=None,
+        help="unit of the mesh's coordinates (default m); objects outside 5 mm to 2 m across "
+        "are refused",
+    )
+    p.add_argument(
+        "--body",
+        choices=("largest",),
+        default=None,
+        help="a file with several disjoint bodies is refused; 'largest' analyses the largest "
+        "by volume",
+    )
+
+
+def add_core_options(p, *, objective: str, finger_radius):
+    p.add_argument(
+        "--objective",
+        choices=("quality", "tolerance"),
+        default=objective,
+        help="grow regions around Algorithm 2's optimum (quality, the paper) or find the "
+        f"grasp with the largest positioning tolerance at the same Q_r (default {objective})",
+    )
+    p.add_argument(
+        "--starts",
+        type=nonneg_int,
+        default=2,
+        help="further random starts of the tolerance objective (default 2)",
+    )
+    if finger_radius is None:
+        p.add_argument(
+            "--finger-radius",
+            type=float,
+            default=None,
+            help="spherical fingertip radius in metres: regions of fingertip centres "
+            "(default: point contacts)",
+        )
+    add_mesh_options(p)
+
+
+def tolerance_line(r) -> str:
+    if r.tolerance is None:
+        return "tolerance   none stated: with centroid coverage only face centroids are guaranteed"
+    m = r.tolerance["min_m"]
+    if m is None:
+        return "tolerance   unbounded: every region covers its whole surface"
+    tip = (
+        f" with fingertips of radius {r.finger_radius * 1e3:.3g} mm"
+        if r.finger_radius > 0
+        else " (point contacts)"
+    )
+    lines = [
+        f"tolerance   aim at these points; each finger may miss by up to {m * 1e3:.3g} mm{tip}"
+    ]
+    radii = r.tolerance["radii_m"]
+    for i, (p, rad) in enumerate(zip(r.aim_points or (), radii, strict=False)):
+        far = "unbounded" if rad is None else f"{rad * 1e3:.3g} mm"
+        xyz = ", ".join(f"{x * 1e3:.1f}" for x in p)
+        lines.append(f"  finger {i}  aim ({xyz}) mm, may miss by {far}")
+    return "\n".join(lines)
+
+
+def _surface_line(s) -> str:
+    if s.kind == "fingertip":
+        return (
+            f"surface     fingertip centres for radius {s.finger_radius * 1e3:.3g} mm: "
+            f"{s.n_faces} faces ({int(s.valid.sum())} usable)"
+        )
+    if s.kind == "refined":
+        return f"surface     refined for face coverage: {s.n_faces} faces"
+    return f"surface     the mesh's own {s.n_faces} faces"
+
+
+def summary(p, wall: float) -> str:
+    """What the analysis found, phase by phase, as the commands print it."""
+    r, s = p.result, p.surface
+    t = r.timings_s
+    sizes = " ".join(str(n) for n in r.region_sizes)
+    units = "" if s.units == "m" else f", read in {s.units}"
+    body = ", the largest body" if s.body else ""
+    lines = [
+        f"mesh        {s.path}: {r.mesh['n_faces']} faces"
+        f" ({'watertight' if s.watertight else 'NOT watertight'}{units}{body}),"
+        f" torque length {s.torque_length:.4g} m",
+        _surface_line(s),
+        f"phase 1     force-closure search: {r.iterations['fc_search']} iterations, "
+        f"{t['fc_search'] * 1e3:.1f} ms, Q = {r.initial_grasp.quality:.4g}",
+        f"phase 2     optimisation ({r.method}): {r.iterations['optimization']} iterations, "
+        f"{t['optimization'] * 1e3:.1f} ms, Q = {r.grasp.quality:.4g} "
+        f"(improvement x{r.improvement_factor:.1f})"
+        + (f", face quality {r.grasp.face_quality:.4g}" if r.coverage == "face" else ""),
+        f"phase 3     regions ({r.coverage}, alpha = {r.alpha:g}): "
+        f"{t['regions'] * 1e3:.1f} ms, Q_r = {r.min_quality:.4g}",
+        *(
+            [
+                f"objective   tolerance: {p.widening.evaluations} grasps scored from "
+                f"{len(p.widening.start_tolerances)} starts in "
+                f"{t['tolerance_search'] * 1e3:.0f} ms; smallest tolerance "
+                f"{mm(r.history['certified_tolerance_m']['algorithm_2'])} mm about Algorithm 2's "
+                f"grasp -> {mm(r.history['certified_tolerance_m']['chosen'])} mm, same Q_r"
+            ]
+            if p.widening is not None
+            else []
+        ),
+        f"regions     faces per finger: {sizes}",
+        f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
+        tolerance_line(r),
+        f"total       {sum(t.values()) * 1e3:.1f} ms in the three phases, {wall:.2f} s wall",
+    ]
+    return "\n".join(lines)
+
+
+def histogram(p, plot_path: Path, samples: int, seed: int):
+    """The quality histogram of the regions' grasps, with a progress bar."""
+    from tqdm import tqdm
+
+    from ..plots import plot_region_quality
+
+    total = min(p.result.n_grasps, samples)
+    with tqdm(total=total, desc="grasp qualities", unit="grasp", leave=False, disable=None) as bar:
+        return plot_region_quality(
+            p.surface, p.result, plot_path, samples=samples, seed=seed, progress=bar.update
+        )
