@@ -15,6 +15,7 @@ from .errors import (
     ParameterError,
     RegionError,
     ResultFileError,
+    UnsuitableObjectError,
 )
 from .grasp import Grasp
 from .numerics import Tolerances
@@ -51,6 +52,7 @@ __all__ = [
     "SearchResult",
     "SymmetryReport",
     "Tolerances",
+    "UnsuitableObjectError",
     "WideningResult",
     "__version__",
     "aim_points",

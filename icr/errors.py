@@ -15,6 +15,11 @@ class MeshError(IcrError, ValueError):
     """The mesh cannot be used: missing or unreadable file, no triangles, NaN coordinates, ..."""
 
 
+class UnsuitableObjectError(MeshError):
+    """The mesh is readable but not one object a hand can grasp: an implausible size (wrong
+    units?) or several disjoint bodies."""
+
+
 class ParameterError(IcrError, ValueError):
     """A parameter is out of its range; the message names it, the range and the value received."""
 

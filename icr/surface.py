@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from .errors import MeshError, MeshWarning, ParameterError, check_range
+from .errors import MeshError, MeshWarning, ParameterError, UnsuitableObjectError, check_range
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .wrench import contact_wrenches
 
@@ -742,7 +742,7 @@ def check_plausible_size(mesh: trimesh.Trimesh, where: str, units: str = "m") ->
         if fits
         else "check its units (--units m|cm|mm|in)"
     )
-    raise MeshError(
+    raise UnsuitableObjectError(
         f"{where} is {size:.4g} m across, implausible for a hand-held object "
         f"({low * 1e3:g} mm to {high:g} m); {hint}"
     )
@@ -772,7 +772,7 @@ def _single_body(mesh: trimesh.Trimesh, where: str, *, largest: bool) -> trimesh
     if len(bodies) == 1:
         return mesh
     if not largest:
-        raise MeshError(
+        raise UnsuitableObjectError(
             f"{where} holds {len(bodies)} disjoint bodies; analyse one object per file, "
             "or pass --body largest to keep the largest by volume"
         )

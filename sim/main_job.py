@@ -174,7 +174,7 @@ def run_main_job(
         seed=settings.seed,
         n_threads=settings.threads,
         n_workers=settings.workers,
-        result_path=str(result_path),
+        result_path=result_path.name,  # beside validation.json, wherever the folder moves
         progress=progress,
     )
     report.save(folder / "validation.json")

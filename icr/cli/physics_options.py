@@ -7,7 +7,7 @@ from __future__ import annotations
 from .common import nonneg_int, positive_int
 
 
-def add_sim_options(p):
+def add_sim_options(p, *, workers_help="processes testing grasps in parallel (default 2)"):
     p.add_argument("--samples", type=nonneg_int, default=200, help="ICR grasps to test")
     p.add_argument(
         "--controls", type=nonneg_int, default=200, help="random non-force-closure grasps to test"
@@ -21,8 +21,8 @@ def add_sim_options(p):
     p.add_argument(
         "--workers",
         type=positive_int,
-        default=2,
-        help="processes testing grasps in parallel (default 2)",
+        default=None,
+        help=workers_help,
     )
     p.add_argument(
         "--threads", type=positive_int, default=1, help="rollout threads per worker (default 1)"
@@ -68,8 +68,9 @@ def sim_config(args, *, finger_radius: bool = True):
     return SimConfig(**overrides)
 
 
-def job_settings(args):
-    """The :class:`sim.main_job.JobSettings` of ``icr run``'s options (and ``icr batch``'s)."""
+def job_settings(args, *, workers: int = 2):
+    """The :class:`sim.main_job.JobSettings` of ``icr run``'s options (and ``icr batch``'s,
+    whose objects test their grasps in one process each: ``workers=1``)."""
     from sim.main_job import JobSettings
 
     return JobSettings(
@@ -83,7 +84,7 @@ def job_settings(args):
         body=args.body,
         samples=args.samples,
         controls=args.controls,
-        workers=args.workers,
+        workers=workers,
         threads=args.threads,
         config=sim_config(args, finger_radius=False),
     )

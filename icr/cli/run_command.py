@@ -9,13 +9,13 @@ from .common import add_core_options, mesh_arg, summary
 from .physics_options import add_sim_options, job_settings, validation_table
 
 
-def add_run_options(p):
+def add_run_options(p, **sim_options):
     """The options of the main job, shared by ``icr run`` and ``icr batch``."""
     p.add_argument("--alpha", type=float, default=0.5)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--fingers", type=int, default=7)
     add_core_options(p, objective="tolerance", finger_radius="shared")
-    add_sim_options(p)
+    add_sim_options(p, **sim_options)
 
 
 def add_parser(sub):
@@ -39,7 +39,7 @@ def run(args) -> int:
     from sim.main_job import FILES, export_scene_xml, load_object, run_main_job
 
     mesh = mesh_arg(args)
-    settings = job_settings(args)
+    settings = job_settings(args, workers=args.workers or 2)
     folder = Path(args.out_dir) if args.out_dir else Path(f"{mesh.stem}-icr-run")
     surface = load_object(mesh, settings)  # refuses a bad mesh before any folder is made
 

@@ -104,7 +104,7 @@ def run(args) -> int:
             n_physics=args.physics,
             seed=args.seed,
             config=sim_config(args),
-            n_workers=args.workers,
+            n_workers=args.workers or 2,
             finger_radius=args.finger_radius,
             objective=args.objective,
             progress=bar.update,

@@ -40,7 +40,7 @@ def run_validation(result, surface, args, result_path=None):
             n_controls=args.controls,
             seed=args.seed,
             n_threads=args.threads,
-            n_workers=args.workers,
+            n_workers=args.workers or 2,
             result_path=result_path,
             progress=bar.update,
         )
