@@ -373,8 +373,9 @@ def run_batch(
         The batch folder: ``objects/NAME/`` per object, ``summary.csv``, ``batch.json``,
         ``report.md`` and its pictures.
     settings : JobSettings, optional
-        The main job's settings (each object's ``workers`` processes test its grasps; default
-        ``JobSettings(workers=1)``, the objects themselves being run in parallel).
+        The main job's settings; each object's grasps are tested as Ray tasks of
+        :data:`sim.validate.RAY_CHUNK` grasps (``pool="ray"``), so that the cores of an object
+        that waits for its grasps serve them.
     workers : int, optional
         Objects run at once: the CPUs of a local Ray (default ``os.cpu_count()``), or at most
         this many on a cluster (default: its CPUs).
@@ -389,7 +390,7 @@ def run_batch(
         Called with one line of text for what the run decides (objects skipped, retried).
     """
     t0 = time.perf_counter()
-    settings = settings or JobSettings(workers=1)
+    settings = replace(settings or JobSettings(), workers=1, pool="ray")
     log = log or (lambda line: None)
     if workers is not None:
         icr.errors.check_range("workers", workers, low=1, high=100_000)

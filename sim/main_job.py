@@ -53,6 +53,8 @@ class JobSettings:
         ICR grasps and negative controls tested in physics.
     workers, threads : int
         Processes testing grasps, rollout threads in each (they change the speed only).
+    pool : {"process", "ray"}
+        Test the grasps in ``workers`` processes or as tasks on the running Ray (a batch).
     config : SimConfig
         The physics settings (its ``finger_radius`` left None: the regions' is tested).
     """
@@ -69,6 +71,7 @@ class JobSettings:
     controls: int = 200
     workers: int = 2
     threads: int = 1
+    pool: str = "process"
     config: SimConfig = field(default_factory=SimConfig)
 
     def __post_init__(self):
@@ -84,9 +87,10 @@ class JobSettings:
         return asdict(self)
 
     def outcome_dict(self) -> dict:
-        """The settings the results depend on (not the speed settings ``workers``, ``threads``)."""
+        """The settings the results depend on (not the speed settings: ``workers``,
+        ``threads``, ``pool``)."""
         d = self.to_dict()
-        del d["workers"], d["threads"]
+        del d["workers"], d["threads"], d["pool"]
         return d
 
 
@@ -174,6 +178,7 @@ def run_main_job(
         seed=settings.seed,
         n_threads=settings.threads,
         n_workers=settings.workers,
+        pool=settings.pool,
         result_path=result_path.name,  # beside validation.json, wherever the folder moves
         progress=progress,
     )

@@ -191,9 +191,14 @@ def simulate_grasps(
     proximity=None,
     n_threads=1,
     n_workers=1,
+    pool="process",
     progress=None,
 ):
     """Place and simulate given grasps with the direction set (plus each one's weakest).
+
+    With ``pool="ray"`` the grasps are tested as Ray tasks of :data:`RAY_CHUNK` grasps on the
+    running Ray (from inside a batch's object task, which waits without holding its CPU), else
+    in ``n_workers`` processes (1: in this one). Every grasp's outcome is the same either way.
 
     Parameters
     ----------
@@ -213,7 +218,9 @@ def simulate_grasps(
         Largest contact ``dim`` seen.
     """
     job = (surface, config, directions, magnitude, n_threads)
-    if n_workers == 1:
+    if pool == "ray":
+        results = _test_on_ray(grasps, job, progress)
+    elif n_workers == 1:
         proximity = proximity or ObjectProximity(surface.physical.mesh)
         results = []
         with recorded_mujoco_warnings():
@@ -224,6 +231,36 @@ def simulate_grasps(
     else:
         results = _test_in_pool(grasps, job, n_workers, progress)
     return [o for o, _ in results], max((dim for _, dim in results), default=0)
+
+
+RAY_CHUNK = 10
+"""Grasps per Ray task when validation runs on Ray (about 330 trials, a few seconds)."""
+
+
+def _ray_chunk(job, grasps):
+    proximity = ObjectProximity(job[0].physical.mesh)  # coal's BVH, per task
+    with recorded_mujoco_warnings():
+        return [_test_grasp(g, proximity, *job) for g in grasps]
+
+
+def _test_on_ray(grasps, job, progress):
+    import ray
+
+    if not ray.is_initialized():
+        raise icr.ParameterError("pool='ray' needs a running Ray (ray.init()); or use processes")
+    parts = [grasps[i : i + RAY_CHUNK] for i in range(0, len(grasps), RAY_CHUNK)]
+    task = ray.remote(num_cpus=1, max_retries=2)(_ray_chunk)
+    job_ref = ray.put(job)
+    index = {task.remote(job_ref, part): k for k, part in enumerate(parts)}
+    out = [None] * len(parts)
+    pending = list(index)
+    while pending:
+        done, pending = ray.wait(pending, num_returns=1)
+        for ref in done:
+            out[index[ref]] = ray.get(ref)
+            if progress:
+                progress(len(parts[index[ref]]))
+    return [x for part in out for x in part]
 
 
 def _reachable(result, surface, proximity, config):
@@ -334,6 +371,7 @@ def validate(
     n_workers: int = 2,
     result_path: str | None = None,
     progress=None,
+    pool: str = "process",
 ) -> ValidationReport:
     """Test grasps drawn from an ICR result, and negative controls, in MuJoCo.
 
@@ -355,6 +393,9 @@ def validate(
         2 threads in one process ran 218 trials/s against 180 for one).
     progress : callable, optional
         Called with 1 after each grasp.
+    pool : {"process", "ray"}
+        Test the grasps in ``n_workers`` processes, or as tasks on the running Ray
+        (:func:`simulate_grasps`).
 
     Returns
     -------
@@ -365,6 +406,8 @@ def validate(
     icr.errors.check_range("n_controls", n_controls, low=0)
     icr.errors.check_range("n_threads", n_threads, low=1, high=64)
     icr.errors.check_range("n_workers", n_workers, low=1, high=64)
+    if pool not in ("process", "ray"):
+        raise icr.ParameterError(f"pool must be 'process' or 'ray'; got {pool!r}")
     if surface is None:
         surface = surface_for_result(result, result_path=result_path)
     solid = surface.physical
@@ -401,6 +444,7 @@ def validate(
         proximity=proximity,
         n_threads=n_threads,
         n_workers=n_workers,
+        pool=pool,
         progress=progress,
     )
     return ValidationReport(

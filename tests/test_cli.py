@@ -229,7 +229,7 @@ def test_validate_bad_inputs(tmp_path, capsys):
 def test_icr_core_does_not_import_mujoco():
     code = (
         "import sys, icr, icr.cli, icr.plots, icr.sampling; "
-        "assert 'mujoco' not in sys.modules and 'coal' not in sys.modules"
+        "assert not {'mujoco', 'coal', 'ray', 'sim'} & set(sys.modules), sorted(sys.modules)"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
 
@@ -274,3 +274,30 @@ def test_study_writes_its_report_folder(tmp_path, capsys):
         "quality.png",
     ):
         assert (out / name).is_file(), name
+
+
+def test_millimetre_mesh_is_refused_before_any_work_and_runs_with_units(tmp_path, capsys):
+    mm = tmp_path / "knight_mm.obj"
+    trimesh.load(MODELS / "knight.obj", force="mesh").apply_scale(1000.0).export(mm)
+    code, _, err = _run(["run", mm, "--out-dir", tmp_path / "run"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert "59.1 m across" in err and "--units mm" in err
+    assert not (tmp_path / "run").exists()  # refused before any folder or physics
+    code, stdout, err = _run(["regions", mm, "--units", "mm", "--out", tmp_path / "k.json"], capsys)
+    assert code == 0, err
+    assert "read in mm" in stdout
+    assert json.loads((tmp_path / "k.json").read_text())["mesh"]["units"] == "mm"
+
+
+def test_two_bodies_are_refused_naming_body_largest(tmp_path, capsys):
+    box = trimesh.creation.box((0.05, 0.06, 0.08))
+    ball = trimesh.creation.icosphere(2, radius=0.01).apply_translation([0.1, 0, 0])
+    both = tmp_path / "two.obj"
+    trimesh.util.concatenate([box, ball]).export(both)
+    code, _, err = _run(["regions", both, "--out", tmp_path / "t.json"], capsys)
+    assert code == 2 and "2 disjoint bodies" in err and "--body largest" in err
+    code, stdout, err = _run(
+        ["regions", both, "--body", "largest", "--out", tmp_path / "t.json"], capsys
+    )
+    assert code == 0, err
+    assert "12 faces" in stdout and "the largest body" in stdout
