@@ -331,6 +331,15 @@ class BatchOutcome:
         return out
 
 
+def _ray_version() -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("ray")
+    except PackageNotFoundError:
+        return None
+
+
 def _start_ray(address, workers):
     import logging
 
@@ -416,7 +425,13 @@ def run_batch(
     log(f"{len(specs)} objects: {len(rows)} already done (skipped), {len(todo)} to compute")
     if progress and rows:
         progress(len(rows))
-    engine = {"name": "ray", "address": address or "local", "workers": None, "cpus": None}
+    engine = {
+        "name": "ray",
+        "version": _ray_version(),
+        "address": address or "local",
+        "workers": None,
+        "cpus": None,
+    }
     if todo:
         run = _run_on_ray(
             todo, settings, objects, workers, address, timeout, rows, keys, progress, log

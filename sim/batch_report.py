@@ -130,7 +130,7 @@ def report_markdown(outcome, source, settings) -> str:
         f"# Batch over `{source}`",
         "",
         f"{len(outcome.rows)} objects: {c['ok']} ok, {c['refused']} refused, "
-        f"{c['error']} errors. This run computed {outcome.computed} and skipped "
+        f"{c['error']} failed. This run computed {outcome.computed} and skipped "
         f"{outcome.skipped} already done, in {outcome.seconds:.1f} s on Ray "
         f"({e['address']}, {e['workers'] or '-'} workers).",
         "",

@@ -70,7 +70,7 @@ def run(args) -> int:
     c = outcome.counts()
     print(
         f"batch       {len(outcome.rows)} objects: {c['ok']} ok, {c['refused']} refused, "
-        f"{c['error']} errors; computed {outcome.computed}, skipped {outcome.skipped} "
+        f"{c['error']} failed; computed {outcome.computed}, skipped {outcome.skipped} "
         f"already done; {outcome.seconds:.1f} s"
         + (
             f" ({outcome.computed / outcome.seconds * 60:.2f} objects per minute, "
