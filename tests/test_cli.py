@@ -281,7 +281,7 @@ def test_millimetre_mesh_is_refused_before_any_work_and_runs_with_units(tmp_path
     trimesh.load(MODELS / "knight.obj", force="mesh").apply_scale(1000.0).export(mm)
     code, _, err = _run(["run", mm, "--out-dir", tmp_path / "run"], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1
-    assert "59.1 m across" in err and "--units mm" in err
+    assert "59.05 m across" in err and "--units mm" in err
     assert not (tmp_path / "run").exists()  # refused before any folder or physics
     code, stdout, err = _run(["regions", mm, "--units", "mm", "--out", tmp_path / "k.json"], capsys)
     assert code == 0, err
@@ -290,7 +290,7 @@ def test_millimetre_mesh_is_refused_before_any_work_and_runs_with_units(tmp_path
 
 
 def test_two_bodies_are_refused_naming_body_largest(tmp_path, capsys):
-    box = trimesh.creation.box((0.05, 0.06, 0.08))
+    box = trimesh.creation.box((0.05, 0.06, 0.08)).subdivide().subdivide()  # 192 faces
     ball = trimesh.creation.icosphere(2, radius=0.01).apply_translation([0.1, 0, 0])
     both = tmp_path / "two.obj"
     trimesh.util.concatenate([box, ball]).export(both)
@@ -300,4 +300,4 @@ def test_two_bodies_are_refused_naming_body_largest(tmp_path, capsys):
         ["regions", both, "--body", "largest", "--out", tmp_path / "t.json"], capsys
     )
     assert code == 0, err
-    assert "12 faces" in stdout and "the largest body" in stdout
+    assert ": 192 faces" in stdout and "the largest body" in stdout
