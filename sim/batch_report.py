@@ -8,6 +8,7 @@ import csv
 import io
 import json
 import platform
+from datetime import UTC, datetime
 from pathlib import Path
 
 import matplotlib
@@ -109,10 +110,11 @@ def plot_held(rows, path) -> Path:
             fontsize=6,
         )
     ax.set_yticks(list(y), [r["name"] for r in ok], fontsize=7)
-    ax.set_xlim(0, 1.15)
+    ax.invert_yaxis()  # the objects top down, as in the table and the tolerance picture
+    ax.set_xlim(0, 1.4)
     ax.set_xlabel("placed grasps held in every perturbation direction")
     ax.set_title("Physics: ICR grasps against non-force-closure controls", fontsize=9)
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="center right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -173,22 +175,35 @@ def report_markdown(outcome, source, settings) -> str:
     return "\n".join(lines)
 
 
+def _previous_runs(path: Path) -> list[dict]:
+    try:
+        runs = json.loads(path.read_text()).get("runs", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    return runs if isinstance(runs, list) else []
+
+
 def write_batch_files(outcome, source, settings, timeout) -> list[Path]:
     """Write the table, the metadata, the report and its pictures into the batch folder."""
     out = Path(outcome.folder)
     _atomic_write(out / "summary.csv", summary_csv(outcome.rows))
+    run = {
+        "finished_at": datetime.now(UTC).isoformat(timespec="seconds"),
+        "engine": outcome.engine,
+        "versions": _versions(),
+        "computed": outcome.computed,
+        "skipped": outcome.skipped,
+        "wall_time_s": outcome.seconds,
+    }
     meta = {
         "schema": SCHEMA,
         "input": str(source),
-        "engine": outcome.engine,
-        "versions": _versions(),
         "settings": settings.to_dict(),
         "timeout_s": timeout,
         "counts": outcome.counts(),
         "objects": len(outcome.rows),
-        "computed": outcome.computed,
-        "skipped": outcome.skipped,
-        "wall_time_s": outcome.seconds,
+        **run,
+        "runs": [*_previous_runs(out / "batch.json"), run],  # every run into this folder
     }
     _atomic_write(out / "batch.json", json.dumps(meta, indent=1, default=str) + "\n")
     for name, plot in (("tolerance.png", plot_tolerance), ("held.png", plot_held)):
