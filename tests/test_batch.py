@@ -188,6 +188,9 @@ def test_batch_on_ray_writes_the_table_and_resumes(tmp_path, local_ray):
     again = run_batch(folder, out, FAST, workers=2, log=lines.append)
     assert again.computed == 0 and again.skipped == 6
     assert (out / "summary.csv").read_text() == text
+    runs = json.loads((out / "batch.json").read_text())["runs"]
+    assert [(r["computed"], r["skipped"]) for r in runs] == [(6, 0), (0, 6)]
+    assert runs[0]["engine"]["workers"] == 2
 
     # as after a kill: one object's folder missing, a temporary one left behind
     import shutil
