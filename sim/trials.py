@@ -230,7 +230,8 @@ def run_trials(
 
     qpos = state[:, :, 1 : 1 + model.nq]  # FULLPHYSICS starts with time
     pos, quat = qpos[:, :, 0:3], qpos[:, :, 3:7]
-    quat = np.where(unstable[:, None, None], [1.0, 0.0, 0.0, 0.0], quat)  # zeroed NaNs
+    zero = np.linalg.norm(quat, axis=-1, keepdims=True) == 0  # NaNs zeroed above
+    quat = np.where(zero, [1.0, 0.0, 0.0, 0.0], quat)
     com = scene.com
     com_world = pos + _rotate(quat / np.linalg.norm(quat, axis=-1, keepdims=True), com)
     com0 = d0.qpos[0:3] + _rotate(d0.qpos[3:7], com)
