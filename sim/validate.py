@@ -294,7 +294,10 @@ def _test_grasp(g, proximity, surface, config, directions, magnitude, n_threads)
     if g.tip_faces is not None:  # MuJoCo's contact normals against the cone the analysis used
         seen = initial_contact_normals(scene, len(g.faces))
         cones = surface.contact_normals(g.tip_faces)
-        excess = float(max(_outside_cone_deg(n, c) for n, c in zip(seen, cones, strict=True)))
+        # a surface read from a result's files knows the contacts of region faces only: the
+        # fingers of a control elsewhere have no recorded cone to compare with
+        angles = [_outside_cone_deg(n, c) for n, c in zip(seen, cones, strict=True) if len(c)]
+        excess = float(max(angles)) if angles else None
     outcome = GraspOutcome(
         g,
         "ok",
@@ -312,7 +315,7 @@ def _outside_cone_deg(normal, cone) -> float:
     it lies inside (non-negative least squares finds the nearest point of the cone)."""
     from scipy.optimize import nnls
 
-    if not np.all(np.isfinite(normal)):
+    if not np.all(np.isfinite(normal)) or len(cone) == 0:  # (scipy's nnls aborts on no column)
         return float("nan")
     mu, _ = nnls(np.asarray(cone, dtype=float).T, np.asarray(normal, dtype=float))
     proj = np.asarray(cone).T @ mu

@@ -301,3 +301,25 @@ def test_two_bodies_are_refused_naming_body_largest(tmp_path, capsys):
     )
     assert code == 0, err
     assert ": 192 faces" in stdout and "the largest body" in stdout
+
+
+def test_validate_reads_a_fingertip_result_from_its_files(tmp_path, capsys):
+    # the surface read back knows the contacts of region faces only; controls lie elsewhere,
+    # and comparing their contact normals with no recorded cone once aborted the process
+    result = tmp_path / "box.json"
+    code, _, err = _run(
+        ["regions", MODELS / "box.obj", "--finger-radius", "0.008", "--alpha", "0.5",
+         "--out", result],
+        capsys,
+    )  # fmt: skip
+    assert code == 0, err
+    out = tmp_path / "box.validation.json"
+    code, _, err = _run(
+        ["validate", result, "--samples", "2", "--controls", "3", "--directions", "12",
+         "--workers", "1", "--out", out],
+        capsys,
+    )  # fmt: skip
+    assert code == 0, err
+    s = json.loads(out.read_text())["summary"]
+    assert s["icr"]["placed"] == 2 and s["control"]["sampled"] == 3
+    assert s["control"]["held_all_directions"] == 0
