@@ -451,7 +451,7 @@ class ContactSurface:
         tmp = path.with_name(path.name + ".tmp")
         tmp.write_text("\n".join(lines) + "\n")
         tmp.replace(path)
-        return _file_sha256(path)
+        return file_sha256(path)
 
 
 MAX_CONTACT_SPREAD = 0.05
@@ -497,7 +497,8 @@ def _analysed(
     )
 
 
-def _file_sha256(path: Path) -> str:
+def file_sha256(path) -> str:
+    """Hex sha256 of a file's bytes."""
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -628,7 +629,7 @@ def load_surface(
     elif isinstance(mesh_or_path, str | Path):
         path = Path(mesh_or_path)
         mesh = _checked_mesh(_read_mesh(path), str(path))
-        sha = _file_sha256(path)
+        sha = file_sha256(path)
     else:
         raise MeshError(
             "mesh_or_path must be a file path or a trimesh.Trimesh; "
@@ -832,7 +833,7 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         raise ResultFileError(
             f"the analysed surface {obj} named by the result is missing; keep it beside the result"
         )
-    if info.get("sha256") and _file_sha256(obj) != info["sha256"]:
+    if info.get("sha256") and file_sha256(obj) != info["sha256"]:
         raise ResultFileError(f"the analysed surface {obj} differs from the result's (sha256)")
     if info.get("object_path"):  # the object refined under the fingertips, as the patches index it
         solid = _checked_file(folder / info["object_path"], info.get("object_sha256"), "object")
@@ -862,7 +863,7 @@ def _checked_file(path: Path, sha: str | None, what: str) -> trimesh.Trimesh:
         raise ResultFileError(
             f"the {what} {path} named by the result is missing; keep it beside it"
         )
-    if sha and _file_sha256(path) != sha:
+    if sha and file_sha256(path) != sha:
         raise ResultFileError(f"the {what} {path} differs from the result's (sha256)")
     return trimesh.load(path, force="mesh", process=False)
 

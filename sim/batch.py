@@ -25,8 +25,14 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import icr
-from icr.errors import IcrError, NoForceClosureError, RegionError, UnsuitableObjectError
-from icr.surface import UNITS
+from icr.errors import (
+    IcrError,
+    NoForceClosureError,
+    ParameterError,
+    RegionError,
+    UnsuitableObjectError,
+)
+from icr.surface import UNITS, file_sha256
 
 from .main_job import JobSettings, run_main_job
 
@@ -193,10 +199,8 @@ def object_key(spec: ObjectSpec, settings: JobSettings) -> str:
     settings). A finished object is skipped when its row carries the same key."""
     h = hashlib.sha256()
     try:
-        with open(spec.path, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-    except OSError:
+        h.update(file_sha256(spec.path).encode())
+    except OSError:  # the object's row will say why
         h.update(b"<unreadable>")
     h.update(json.dumps(object_settings(spec, settings).outcome_dict(), sort_keys=True).encode())
     h.update(icr.__version__.encode())
@@ -268,11 +272,11 @@ def write_object_folder(objects: Path, name: str, row: dict, tmp: Path | None = 
     return final
 
 
-def process_object(spec: ObjectSpec, settings: JobSettings, objects: str) -> dict:
-    """Run the main job on one object into ``objects/NAME`` (atomically); return its row.
-    Never raises for the object's own problems: they are the row's status."""
+def process_object(spec: ObjectSpec, settings: JobSettings, objects: str, key: str) -> dict:
+    """Run the main job on one object into ``objects/NAME`` (atomically); return its row,
+    which carries ``key`` (:func:`object_key`). Never raises for the object's own problems:
+    they are the row's status."""
     objects = Path(objects)
-    key = object_key(spec, settings)
     tmp = objects / f".{spec.name}{PARTIAL}{uuid.uuid4().hex}"
     tmp.mkdir(parents=True)
     t0 = time.perf_counter()
@@ -329,15 +333,6 @@ class BatchOutcome:
         for r in self.rows:
             out[r["status"]] = out.get(r["status"], 0) + 1
         return out
-
-
-def _ray_version() -> str | None:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("ray")
-    except PackageNotFoundError:
-        return None
 
 
 def _start_ray(address, workers):
@@ -412,7 +407,12 @@ def run_batch(
     stale = remove_partials(objects)
     if stale:
         log(f"removed {stale} unfinished object folders left by an interrupted run")
-    keys = {s.name: object_key(s, settings) for s in specs}
+    keys = {}
+    for s in specs:
+        try:
+            keys[s.name] = object_key(s, settings)
+        except ParameterError as exc:  # a manifest's value out of range
+            raise BatchInputError(f"{s.shown}: {exc}") from None
     rows: dict[str, dict] = {}
     todo = []
     for s in specs:
@@ -425,13 +425,7 @@ def run_batch(
     log(f"{len(specs)} objects: {len(rows)} already done (skipped), {len(todo)} to compute")
     if progress and rows:
         progress(len(rows))
-    engine = {
-        "name": "ray",
-        "version": _ray_version(),
-        "address": address or "local",
-        "workers": None,
-        "cpus": None,
-    }
+    engine = {"name": "ray", "address": address or "local", "workers": None, "cpus": None}
     if todo:
         run = _run_on_ray(
             todo, settings, objects, workers, address, timeout, rows, keys, progress, log
@@ -456,7 +450,7 @@ def _run_on_ray(todo, settings, objects, workers, address, timeout, rows, keys, 
     import ray.exceptions as rex
 
     try:
-        slots = min(workers or cpus, cpus) if address is not None else (workers or cpus)
+        slots = min(workers or cpus, cpus)
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(process_object)
         settings_ref = ray.put(settings)
         queue = list(todo)
@@ -464,13 +458,14 @@ def _run_on_ray(todo, settings, objects, workers, address, timeout, rows, keys, 
         while queue or running:
             while queue and len(running) < slots:
                 s = queue.pop(0)
-                running[task.remote(s, settings_ref, str(objects))] = (s, time.monotonic())
+                ref = task.remote(s, settings_ref, str(objects), keys[s.name])
+                running[ref] = (s, time.monotonic())
             ready, _ = ray.wait(list(running), num_returns=1, timeout=1.0)
             for ref in ready:
                 s, _ = running.pop(ref)
                 try:
                     rows[s.name] = ray.get(ref)
-                except (rex.WorkerCrashedError, rex.RayTaskError, rex.RayError) as exc:
+                except rex.RayError as exc:  # a crashed worker, or a bug past the row
                     cause = getattr(exc, "cause", None) or exc
                     reason = (
                         f"worker died {MAX_RETRIES + 1} times running it ({type(cause).__name__})"
@@ -495,11 +490,7 @@ def _run_on_ray(todo, settings, objects, workers, address, timeout, rows, keys, 
                         if progress:
                             progress(1)
         remove_partials(objects, {s.name for s in todo})
-        return {
-            "version": ray.__version__,
-            "workers": slots,
-            "cpus": cpus,
-        }
+        return {"workers": slots, "cpus": cpus}
     finally:
         if started:
             ray.shutdown()

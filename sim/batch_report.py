@@ -48,15 +48,20 @@ def read_summary(path) -> list[dict]:
 
 
 def _versions() -> dict:
-    from importlib.metadata import PackageNotFoundError, version
+    """The validation report's versions, with Python's and those of the batch's libraries."""
+    import ray
+    import scipy
+    import trimesh
 
-    out = {"python": platform.python_version()}
-    for name in ("icr", "numpy", "scipy", "trimesh", "mujoco", "coal", "ray"):
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = None
-    return out
+    from .validate import _versions as physics_versions
+
+    return {
+        "python": platform.python_version(),
+        **physics_versions(),
+        "scipy": scipy.__version__,
+        "trimesh": trimesh.__version__,
+        "ray": ray.__version__,
+    }
 
 
 def plot_tolerance(rows, path) -> Path:

@@ -222,12 +222,7 @@ def simulate_grasps(
         results = _test_on_ray(grasps, job, progress)
     elif n_workers == 1:
         proximity = proximity or ObjectProximity(surface.physical.mesh)
-        results = []
-        with recorded_mujoco_warnings():
-            for g in grasps:
-                results.append(_test_grasp(g, proximity, *job))
-                if progress:
-                    progress(1)
+        results = _test_grasps(grasps, proximity, job, progress)
     else:
         results = _test_in_pool(grasps, job, n_workers, progress)
     return [o for o, _ in results], max((dim for _, dim in results), default=0)
@@ -238,9 +233,7 @@ RAY_CHUNK = 10
 
 
 def _ray_chunk(job, grasps):
-    proximity = ObjectProximity(job[0].physical.mesh)  # coal's BVH, per task
-    with recorded_mujoco_warnings():
-        return [_test_grasp(g, proximity, *job) for g in grasps]
+    return _test_grasps(grasps, ObjectProximity(job[0].physical.mesh), job)  # a BVH per task
 
 
 def _test_on_ray(grasps, job, progress):
@@ -335,8 +328,18 @@ def _worker_init(job):
 
 
 def _worker_run(grasps):
+    return _test_grasps(grasps, _WORKER["proximity"], _WORKER["job"])
+
+
+def _test_grasps(grasps, proximity, job, progress=None):
+    """:func:`_test_grasp` for each grasp in turn, MuJoCo's warnings kept from its log file."""
+    out = []
     with recorded_mujoco_warnings():
-        return [_test_grasp(g, _WORKER["proximity"], *_WORKER["job"]) for g in grasps]
+        for g in grasps:
+            out.append(_test_grasp(g, proximity, *job))
+            if progress:
+                progress(1)
+    return out
 
 
 def _test_in_pool(grasps, job, n_workers, progress):

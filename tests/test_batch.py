@@ -14,6 +14,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 
 import pytest
 import trimesh
@@ -92,6 +93,9 @@ def test_manifest_gives_per_object_settings_and_clear_errors(tmp_path):
     (folder / "bad.csv").write_text("path,alpha\nbox.obj,half\n")
     with pytest.raises(BatchInputError, match="line 2: alpha must be a number, got 'half'"):
         discover(folder / "bad.csv")
+    (folder / "far.csv").write_text("path,alpha\nbox.obj,1.5\n")
+    with pytest.raises(BatchInputError, match=r"box.obj: alpha must be in \(0.0, 1.0\]"):
+        run_batch(folder / "far.csv", tmp_path / "far-out", FAST)
     with pytest.raises(BatchInputError, match="batch input not found"):
         discover(tmp_path / "nowhere")
     empty = tmp_path / "empty"
@@ -104,8 +108,8 @@ def test_key_changes_with_the_mesh_bytes_and_the_settings_not_the_speed(tmp_path
     folder = _dataset(tmp_path / "set")
     spec = next(s for s in discover(folder) if s.name == "box")
     key = object_key(spec, FAST)
-    assert object_key(spec, JobSettings(**{**FAST.__dict__, "workers": 4, "threads": 2})) == key
-    assert object_key(spec, JobSettings(**{**FAST.__dict__, "alpha": 0.4})) != key
+    assert object_key(spec, replace(FAST, workers=4, threads=2, pool="ray")) == key
+    assert object_key(spec, replace(FAST, alpha=0.4)) != key
     trimesh.creation.box((0.05, 0.06, 0.081)).export(folder / "box.obj")
     assert object_key(spec, FAST) != key
 
@@ -114,8 +118,10 @@ def test_refused_and_broken_objects_are_rows_without_ray(tmp_path):
     folder = _dataset(tmp_path / "set")
     objects = tmp_path / "out" / "objects"
     specs = {s.name: s for s in discover(folder)}
-    rows = {n: process_object(specs[n], FAST, str(objects)) for n in ("box_mm", "two_bodies")}
-    rows["broken"] = process_object(specs["broken"], FAST, str(objects))
+    rows = {
+        n: process_object(specs[n], FAST, str(objects), object_key(specs[n], FAST))
+        for n in ("box_mm", "two_bodies", "broken")
+    }
     assert rows["box_mm"]["status"] == "refused" and "--units mm" in rows["box_mm"]["reason"]
     assert rows["two_bodies"]["status"] == "refused"
     assert "--body largest" in rows["two_bodies"]["reason"]
