@@ -205,6 +205,54 @@ class ContactSurface:
         return np.ascontiguousarray(np.vstack([vw.T, np.ones(len(vw))]))
 
     @cached_property
+    def wrench_jacobians(self) -> np.ndarray:
+        """How each face's contact wrench changes as the contact slides across the surface,
+        ``(n, 6, 2) float``: ``w(x + u_1 e_1 + u_2 e_2) ~ w(x) + J u`` about the face's
+        centroid ``x``, in an orthonormal basis ``(e_1, e_2)`` of its plane (per metre).
+
+        Sliding on a flat patch only moves the torque: ``dw = (0, dx x n / lambda)``, exactly.
+        Where the contact normal turns (across the edges of a scan's facets, or on the curved
+        surface of fingertip centres, a cylinder of radius ``r`` around an object edge) the
+        force part changes too; that part is fitted by least squares to the differences of the
+        centroid wrenches of the face's edge neighbours, with a small ridge so that a face with
+        fewer than two neighbours keeps the flat model. A first-order guide for the tolerance
+        search (:func:`icr.widening.linear_tolerance`); no guarantee rests on it.
+        """
+        n = self.n_faces
+        normal = self.wrenches[:, :3]  # the contact normal at the centroid (any kind)
+        plane = np.asarray(self.mesh.face_normals, dtype=float)
+        helper = np.eye(3)[np.argmin(np.abs(plane), axis=1)]
+        e1 = np.cross(plane, helper)
+        e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-300)
+        e2 = np.cross(plane, e1)
+        basis = np.stack([e1, e2], axis=2)  # (n, 3, 2)
+        lam = self.torque_length
+        flat = np.zeros((n, 6, 2))
+        flat[:, 3:, :] = (
+            -np.cross(normal[:, None, :], basis.transpose(0, 2, 1)).transpose(0, 2, 1) / lam
+        )  # dx x n = -(n x dx)
+        a = self.adjacency
+        if len(a) == 0:
+            return flat
+        # both directions of every adjacency: face f sees neighbour g
+        f = np.concatenate([a[:, 0], a[:, 1]])
+        g = np.concatenate([a[:, 1], a[:, 0]])
+        ok = self.valid[f] & self.valid[g]
+        f, g = f[ok], g[ok]
+        u = np.einsum("kd,kdm->km", self.points[g] - self.points[f], basis[f])  # (k, 2)
+        dw = self.wrenches[g] - self.wrenches[f] - np.einsum("kdm,km->kd", flat[f], u)
+        # per face: minimise sum |R u_k - dw_k|^2 + ridge |R|^2 over R (6 x 2)
+        uu = np.zeros((n, 2, 2))
+        np.add.at(uu, f, u[:, :, None] * u[:, None, :])
+        wu = np.zeros((n, 6, 2))
+        np.add.at(wu, f, dw[:, :, None] * u[:, None, :])
+        scale = np.zeros(n)
+        np.add.at(scale, f, np.einsum("km,km->k", u, u))
+        ridge = 1e-3 * scale / np.maximum(np.bincount(f, minlength=n), 1) + 1e-300
+        uu += ridge[:, None, None] * np.eye(2)
+        return flat + wu @ np.linalg.inv(uu)
+
+    @cached_property
     def neighbours(self):
         """Face adjacency as a symmetric ``scipy.sparse.csr_matrix`` of shape (n, n)."""
         from scipy.sparse import coo_matrix

@@ -146,25 +146,27 @@ def score_grasp(
     )
 
 
-def linear_tolerance(inverse, normals, min_quality, torque_length) -> np.ndarray:
+def linear_tolerance(inverse, jacobians, min_quality) -> np.ndarray:
     """The linearised tolerance of seven-finger grasps (vectorised over leading axes).
 
-    On a flat patch with inward normal ``n`` the wrench of ``x`` is affine in ``x``:
-    ``a . w(x) = a . w(p) + (n x a_T) . (x - p) / lambda``, so over the disc of radius ``rho``
-    about the contact ``p`` its least value is ``a . w(p) - rho |n x a_T| / lambda``. Finger
-    ``k`` lies on every facet ``j != k`` of the simplex (``a_j . w_k = d_j``), so its zone at
-    ``Q_r`` holds that whole disc while ``rho <= (d_j - Q_r) lambda / |n_k x a_T,j|``;
-    the smallest over the facets and fingers is the tolerance the grasp would have on locally
-    flat surfaces. It is only the search's guide: every grasp it proposes is then scored
-    exactly (regions grown and measured, :func:`score_grasp`).
+    About a contact ``p`` the wrench is ``w(p + E u) ~ w(p) + J u`` (:attr:`ContactSurface.
+    wrench_jacobians`), so over the disc of radius ``rho`` about it ``a . w`` is least at
+    ``a . w(p) - rho |J^T a|``. Finger ``k`` lies on every facet ``j != k`` of the simplex
+    (``a_j . w_k = d_j``), so its zone at ``Q_r`` holds that whole disc while
+    ``rho <= (d_j - Q_r) / |J_k^T a_j|``; the smallest over the facets and fingers is the
+    tolerance to first order. On a flat patch ``J`` only moves the torque and this is exact
+    (``|J^T a| = |n x a_T| / lambda``); where the normal turns (a cylinder of fingertip centres
+    around an object edge, the facets of a scan) it also counts the turning, which is what
+    limits a region there. It is only the search's guide: every grasp it proposes is then
+    scored exactly (regions grown and measured, :func:`score_grasp`).
 
     Parameters
     ----------
     inverse : (..., 7, 7) float
         Barycentric matrices.
-    normals : (..., 7, 3) float
-        Inward normals of the contacts.
-    min_quality, torque_length : float
+    jacobians : (..., 7, 6, 2) float
+        Wrench Jacobians of the contacts' faces.
+    min_quality : float
 
     Returns
     -------
@@ -175,10 +177,10 @@ def linear_tolerance(inverse, normals, min_quality, torque_length) -> np.ndarray
     h = inverse[..., 6]
     norm = np.linalg.norm(g, axis=-1)
     d = h / norm  # (..., 7) facet distances
-    a_t = -g[..., 3:] / norm[..., None]  # (..., 7 facets, 3)
-    sens = np.linalg.norm(np.cross(normals[..., None, :, :], a_t[..., :, None, :]), axis=-1)
+    a = g / norm[..., None]  # (..., 7 facets, 6), up to sign
+    sens = np.linalg.norm(np.einsum("...jd,...kdm->...jkm", a, jacobians), axis=-1)
     slack = np.broadcast_to(d[..., :, None] - min_quality, sens.shape)  # (..., facet j, finger k)
-    val = slack * torque_length / np.maximum(sens, 1e-12)
+    val = slack / np.maximum(sens, 1e-12)
     val = np.where(slack < 0, slack * 1e6, val)  # infeasible: ranked by how far
     eye = np.eye(7, dtype=bool)
     val = np.where(eye, np.inf, val)  # finger j is not on facet j
@@ -192,13 +194,12 @@ def _linear_search(surface, faces, min_quality, rng, tolerances):
 
     cand = surface.candidates
     affine = surface.candidate_affine
-    normals_all = surface.normals
-    lam = surface.torque_length
+    jac_all = surface.wrench_jacobians
     faces = np.array(faces, dtype=np.int64)
     inv = simplex_inverse(surface.wrenches[faces], tolerances)
     if inv is None:
         return faces
-    value = float(linear_tolerance(inv, normals_all[faces], min_quality, lam))
+    value = float(linear_tolerance(inv, jac_all[faces], min_quality))
     for _ in range(_MAX_SWAPS):
         order = rng.permutation(len(cand))[:_SWAP_POOL]
         order = order[~np.isin(cand[order], faces)]
@@ -216,9 +217,9 @@ def _linear_search(surface, faces, min_quality, rng, tolerances):
                 new = inv[None] - ratio[:, :, None] * inv[i][None, None, :]
                 new[:, i] = inv[i][None, :] / zi[:, None]
                 ok &= np.all(new[:, :, 6] > tolerances.barycentric, axis=1)
-                nrm = np.broadcast_to(normals_all[faces], (len(block), 7, 3)).copy()
-                nrm[:, i] = normals_all[cand[block]]
-                rho = linear_tolerance(new, nrm, min_quality, lam)
+                jac = np.broadcast_to(jac_all[faces], (len(block), 7, 6, 2)).copy()
+                jac[:, i] = jac_all[cand[block]]
+                rho = linear_tolerance(new, jac, min_quality)
                 rho = np.where(ok, rho, -np.inf)
                 k = int(np.argmax(rho))
                 if rho[k] > best[0]:
@@ -234,7 +235,7 @@ def _linear_search(surface, faces, min_quality, rng, tolerances):
         if new_inv is None:
             break
         faces, inv = trial, new_inv
-        value = float(linear_tolerance(inv, normals_all[faces], min_quality, lam))
+        value = float(linear_tolerance(inv, jac_all[faces], min_quality))
     return faces
 
 

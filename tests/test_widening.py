@@ -96,15 +96,33 @@ def test_certified_regions_cover_the_whole_face_regions(box_runs):
         assert fine_area[list(b)].sum() >= area[list(a)].sum() * (1 - 1e-12)
 
 
+def _flat_jacobians(surface, faces):
+    """The wrench Jacobian of sliding on a flat face, written from its definition: moving the
+    contact by ``dx`` in the face's plane moves only the torque, by ``dx x n / lambda``."""
+    out = []
+    for f in faces:
+        n = surface.normals[f]
+        e1 = np.cross(n, np.eye(3)[np.argmin(np.abs(n))])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(n, e1)
+        cols = [
+            np.concatenate([np.zeros(3), np.cross(e, n) / surface.torque_length]) for e in (e1, e2)
+        ]
+        out.append(np.stack(cols, axis=1))
+    return np.array(out)
+
+
 def test_linear_tolerance_is_the_disc_bound_on_a_flat_side():
     """On flat faces the linearised tolerance is where the first zone boundary cuts the disc
-    about a contact: checked against the zone test of points on circles about the contacts."""
+    about a contact: checked against the zone test of points on circles about the contacts.
+    The surface's own Jacobians also count the normal turning across the box's edges, next to
+    which Algorithm 2 puts contacts: they can only lower it."""
     surface = icr.prepare_surface(icr.load_surface(MODELS / "box.obj"), coverage="face")
     p = icr.run_pipeline(surface, alpha=0.5, seed=1, coverage="face", refine_levels=0)
     faces = np.array(p.optimization.grasp.faces)
     inv = icr.quality.simplex_inverse(surface.wrenches[faces])
     q_r = p.result.min_quality
-    rho = float(linear_tolerance(inv, surface.normals[faces], q_r, surface.torque_length))
+    rho = float(linear_tolerance(inv, _flat_jacobians(surface, faces), q_r))
     facets = icr.quality.simplex_facets(inv)
 
     def ring_in_zone(k, scale):
@@ -120,6 +138,40 @@ def test_linear_tolerance_is_the_disc_bound_on_a_flat_side():
     # inside the disc every finger keeps its zone; just beyond it some finger leaves
     assert all(ring_in_zone(k, 0.999) for k in range(7))
     assert not all(ring_in_zone(k, 1.001) for k in range(7))
+    turning = float(linear_tolerance(inv, surface.wrench_jacobians[faces], q_r))
+    assert turning <= rho * (1 + 1e-9)
+
+
+def test_wrench_jacobians_follow_the_surface():
+    """Inside a flat side the fitted Jacobian is the flat one (neighbours are coplanar, so the
+    fit's residual is zero up to rounding); on a sphere of radius R the contact normal turns by
+    1/R per metre, which the force part's singular values must show. Three neighbours of an
+    icosphere's uneven triangles fit it to within 15 % per direction (measured: 0.92-1.15) and
+    7 % in the mean of the two directions (0.94-1.04, median 0.999)."""
+    box = icr.load_surface(MODELS / "box.obj")
+    mesh = box.mesh
+    faces = np.flatnonzero(box.valid)
+    # faces whose three neighbours share their normal
+    same = np.zeros(box.n_faces, dtype=int)
+    a = box.adjacency
+    coplanar = (
+        np.einsum("kd,kd->k", mesh.face_normals[a[:, 0]], mesh.face_normals[a[:, 1]]) > 1 - 1e-12
+    )
+    np.add.at(same, a[coplanar].ravel(), 1)
+    inner = faces[same[faces] == 3][:50]
+    assert inner.size == 50
+    fitted, flat = box.wrench_jacobians[inner], _flat_jacobians(box, inner)
+    # J J^T: the same whichever orthonormal basis of the plane each was written in
+    np.testing.assert_allclose(
+        fitted @ fitted.transpose(0, 2, 1), flat @ flat.transpose(0, 2, 1), atol=1e-9
+    )
+
+    radius = 0.05
+    sphere = icr.load_surface(trimesh.creation.icosphere(subdivisions=4, radius=radius))
+    force = np.linalg.svd(sphere.wrench_jacobians[:, :3, :], compute_uv=False)  # (n, 2)
+    np.testing.assert_allclose(force * radius, 1.0, rtol=0.2)
+    np.testing.assert_allclose(np.sqrt(force.prod(axis=1)) * radius, 1.0, rtol=0.07)
+    assert abs(np.median(np.sqrt(force.prod(axis=1)) * radius) - 1.0) < 0.01
 
 
 def test_score_refuses_grasps_below_the_required_quality(box_surface):
