@@ -14,11 +14,16 @@ lengthens a positive reach ``a . w`` (``|sum mu_F n_F| <= 1``).
 
 So the contact wrenches of a face ``f`` of the analysed surface lie in the convex hull of the
 point-contact wrenches of the corners of the object faces it *touches*: the faces around the
-features touched from ``f``. A zone test passed by those corner wrenches (minus nothing: this is
-exact) holds for every real contact of a fingertip centred on ``f``: Algorithm 3's face test on
-the object, applied to the faces the fingertip reaches from ``f``. Neither a flat face's normal
-nor a bound on its tilt enters (on a 16k-face YCB scan the true normal turns by 4 to 8 degrees
-across a 2.5 mm face, which would cost more than the whole quality).
+features touched from ``f`` (``touched``, kept for the contact patches and for comparing
+physics' normals with the analysis). That hull is loose on a scan: at a vertex it spans the
+normals of every face around it (7.6 degrees apart on the YCB mug, median), while a fingertip
+centred on a small face sees the vertex along directions within a degree or two. The zone test
+therefore uses :func:`feature_generators`: for each feature touched, the wrenches spanning the
+contacts with *that* feature from *that* face (a face's normal at the face's corners; the
+directions from a vertex or an edge to the face's corners), exact by the same bilinearity.
+Algorithm 3's face test holds for every real contact of a fingertip centred on ``f`` whose
+feature was recorded. On the YCB mug (8 mm fingertips, alpha 0.5) this raised the certified
+quality of Algorithm 2's grasp from 0.060 to 0.113 and the tolerance from 0.57 to 1.05 mm.
 
 Which features a face touches is found at samples: its three vertices, its three edge
 midpoints and its centroid, each with its exact nearest object point (libigl), whose feature is
@@ -50,11 +55,18 @@ class ContactSets:
         Object point touched from each face's centroid.
     centroid_normals : (f, 3) float
         Inward contact normal there.
+    features : (f, k, 3) int
+        The features touched at each face's samples (:func:`features_of`), padded with -1.
+    generators : (f, 6 k, 6) float
+        Wrenches spanning every contact wrench of a fingertip centred on each face and touching
+        one of those features (:func:`feature_generators`).
     """
 
     touched: np.ndarray
     centroid_contacts: np.ndarray
     centroid_normals: np.ndarray
+    features: np.ndarray | None = None
+    generators: np.ndarray | None = None
 
     @property
     def sizes(self) -> np.ndarray:
@@ -162,6 +174,8 @@ def contact_sets(
     vertex_contact_faces=None,
     inner=_INNER,
     coplanar: bool = True,
+    reference_point=None,
+    torque_length: float = 1.0,
 ) -> ContactSets:
     """The object faces touched by fingertips centred on each of the given faces.
 
@@ -183,6 +197,9 @@ def contact_sets(
         them sharing a vertex with a recorded one; adding every such face removed the misses
         but its wider cone of normals left no grasp a face guarantee, so only the coplanar
         ones are added.
+
+    reference_point, torque_length : optional
+        With a reference point, the feature generators are computed too.
 
     Returns
     -------
@@ -230,4 +247,140 @@ def contact_sets(
     cent = near[m : m + len(faces)]
     gap = cent - verts[faces].mean(axis=1)
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
-    return ContactSets(touched=touched, centroid_contacts=cent, centroid_normals=normals)
+    feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
+    feat_query = features_of(object_mesh, near, which)
+    features = _unique_rows(
+        np.concatenate(
+            [
+                feat_vertex[faces],
+                feat_query[inverse],
+                feat_query[m : m + nf][:, None],
+                feat_query[m + nf :].reshape(nf, -1, 3),
+            ],
+            axis=1,
+        )
+    )
+    generators = None
+    if reference_point is not None:
+        generators = feature_generators(object_mesh, tri, features, reference_point, torque_length)
+    return ContactSets(
+        touched=touched,
+        centroid_contacts=cent,
+        centroid_normals=normals,
+        features=features,
+        generators=generators,
+    )
+
+
+FACE, EDGE, VERTEX = 0, 1, 2
+"""Kinds of feature in a feature array's first column."""
+
+
+def features_of(object_mesh, points, faces) -> np.ndarray:
+    """The feature (face, edge or vertex) on which each point lies, ``(s, 3) int``: rows
+    ``(FACE, face, -1)``, ``(EDGE, a, b)`` with vertices ``a < b``, or ``(VERTEX, v, -1)``."""
+    tris = np.asarray(object_mesh.faces)
+    faces = np.asarray(faces, dtype=np.int64)
+    corners = tris[faces]
+    bary = _barycentric(np.asarray(points, float), np.asarray(object_mesh.vertices)[corners])
+    small = bary < FEATURE_TOL
+    n_small = small.sum(axis=1)
+    out = np.stack([np.full(len(faces), FACE), faces, np.full(len(faces), -1)], axis=1)
+    at_vertex = np.flatnonzero(n_small >= 2)
+    corner = np.argmax(~small[at_vertex], axis=1)
+    out[at_vertex] = np.stack(
+        [np.full(at_vertex.size, VERTEX), corners[at_vertex, corner], np.full(at_vertex.size, -1)],
+        axis=1,
+    )
+    on_edge = np.flatnonzero(n_small == 1)
+    opposite = np.argmax(small[on_edge], axis=1)
+    ends = corners[on_edge[:, None], (opposite[:, None] + [1, 2]) % 3]
+    ends.sort(axis=1)
+    out[on_edge] = np.column_stack([np.full(on_edge.size, EDGE), ends])
+    return out
+
+
+def _unique_rows(per_face: np.ndarray) -> np.ndarray:
+    """Each face's distinct features, ``(f, k, 3)``, padded with rows of -1."""
+    f = per_face.shape[0]
+    key = per_face[:, :, 0] * (1 << 42) + per_face[:, :, 1] * (1 << 21) + per_face[:, :, 2] + 1
+    order = np.argsort(key, axis=1, kind="stable")
+    key = np.take_along_axis(key, order, axis=1)
+    rows = np.take_along_axis(per_face, order[:, :, None], axis=1)
+    first = np.ones_like(key, dtype=bool)
+    first[:, 1:] = key[:, 1:] != key[:, :-1]
+    width = int(first.sum(axis=1).max())
+    out = np.full((f, width, 3), -1, dtype=np.int64)
+    slot = np.cumsum(first, axis=1) - 1
+    fi, si = np.nonzero(first)
+    out[fi, slot[fi, si]] = rows[fi, si]
+    return out
+
+
+def feature_generators(object_mesh, triangles, features, reference_point, torque_length):
+    """Wrenches whose convex hull, up to a positive scale, holds the wrench of every fingertip
+    centred in each triangle and touching one of its features, ``(f, 6 k, 6) float``.
+
+    A centre ``x`` in a triangle with corners ``x_l`` that touches
+
+    - a face ``F``: the normal is ``F``'s, ``n_F``, and the torque ``(x - c) x n_F`` is linear
+      in ``x``: the three wrenches of ``(x_l, n_F)``;
+    - a vertex ``v``: the normal is ``(v - x) / |v - x|`` and the torque ``(v - c) x n`` is
+      linear in ``n``; ``v - x`` is a convex combination of the ``v - x_l``, so ``n`` is a
+      combination of their directions ``n_l`` with weights summing to at least one: the three
+      wrenches of ``(v, n_l)``;
+    - an edge from ``a`` along ``e``: the contact ``p`` is ``x``'s projection on the edge, whose
+      parameter lies between the corners' (clipped to the edge), and the normal is the direction
+      of ``P (a - x)``, ``P = I - e e^T``, a combination of the corners' directions ``n_l``
+      with weights summing to at least one; the torque is bilinear in ``(p, n)``: the six
+      wrenches of the edge's two extreme contacts with the three ``n_l``.
+
+    A combination with weights summing to ``s >= 1`` reaches ``s`` times as far along a zone
+    normal as their convex combination, so a zone test passed by every generator (at a positive
+    level) holds for all those contacts. Rows are padded by repeating a generator of the
+    face's first feature.
+    """
+    verts = np.asarray(object_mesh.vertices, dtype=float)
+    normals = -np.asarray(object_mesh.face_normals, dtype=float)  # inward
+    c = np.asarray(reference_point, dtype=float)
+    x = np.asarray(triangles, dtype=float)  # (f, 3, 3)
+    kind, a, b = features[..., 0], features[..., 1], features[..., 2]  # (f, k)
+    f, k = kind.shape
+    gen_n = np.zeros((f, k, 6, 3))
+    gen_p = np.zeros((f, k, 6, 3))
+    xs = np.broadcast_to(x[:, None, :, :], (f, k, 3, 3))
+    # faces: (x_l, n_F), twice
+    nf = normals[np.where(kind == FACE, a, 0)]  # (f, k, 3)
+    face_n = np.broadcast_to(nf[:, :, None, :], (f, k, 3, 3))
+    face_p = xs
+    # vertices: (v, unit(v - x_l)), twice
+    v = verts[np.where(kind == VERTEX, a, 0)]  # (f, k, 3)
+    dv = v[:, :, None, :] - xs
+    vert_n = dv / np.maximum(np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300)
+    vert_p = np.broadcast_to(v[:, :, None, :], (f, k, 3, 3))
+    # edges: (p_lo | p_hi, unit(P (a - x_l)))
+    ea, eb = verts[np.where(kind == EDGE, a, 0)], verts[np.where(kind == EDGE, b, 0)]
+    length = np.linalg.norm(eb - ea, axis=-1)  # (f, k)
+    e = (eb - ea) / np.maximum(length, 1e-300)[..., None]
+    rel = xs - ea[:, :, None, :]  # x_l - a
+    t = np.einsum("fkld,fkd->fkl", rel, e)
+    perp = -(rel - t[..., None] * e[:, :, None, :])  # P (a - x_l)
+    edge_n = perp / np.maximum(np.linalg.norm(perp, axis=-1, keepdims=True), 1e-300)
+    lo = np.clip(t.min(axis=2), 0, length)
+    hi = np.clip(t.max(axis=2), 0, length)
+    p_lo = ea + lo[..., None] * e
+    p_hi = ea + hi[..., None] * e
+    is_face = (kind == FACE)[..., None, None]
+    is_vertex = (kind == VERTEX)[..., None, None]
+    is_edge = (kind == EDGE)[..., None, None]
+    for half in range(2):
+        sl = slice(3 * half, 3 * half + 3)
+        edge_p = np.broadcast_to((p_lo if half == 0 else p_hi)[:, :, None, :], (f, k, 3, 3))
+        gen_n[:, :, sl] = np.where(is_face, face_n, np.where(is_vertex, vert_n, edge_n))
+        gen_p[:, :, sl] = np.where(is_face, face_p, np.where(is_vertex, vert_p, edge_p))
+    # padding rows (kind -1) repeat the first feature's generators
+    pad = ~(is_face | is_vertex | is_edge)[..., 0, 0]
+    gen_n = np.where(pad[..., None, None], gen_n[:, :1], gen_n)
+    gen_p = np.where(pad[..., None, None], gen_p[:, :1], gen_p)
+    torque = np.cross(gen_p - c, gen_n) / float(torque_length)
+    return np.concatenate([gen_n, torque], axis=-1).reshape(f, 6 * k, 6)

@@ -78,9 +78,10 @@ class IcrResult:
         With ``objective="tolerance"``, Algorithm 2's optimum, whose quality defines ``Q_r``.
     contact_patches : tuple of tuple of int or None
         With fingertips: the object faces (of the mesh) that a fingertip centred anywhere in
-        each region touches. The guarantee is checkable from them: every corner wrench of
-        every face of patch ``i`` (the point-contact wrench, with the face's normal) lies in
-        zone ``i``.
+        each region touches. The guarantee is checkable from the files: a fingertip centred at
+        any point ``x`` of region ``i``'s faces touches the object at its nearest point ``p``
+        (on one of these faces), and the wrench ``(n, (x - c) x n / lambda)`` with
+        ``n = (p - x) / |p - x|`` lies in zone ``i``.
     """
 
     mesh: dict

@@ -75,6 +75,12 @@ class ContactSurface:
         :data:`MAX_CONTACT_SPREAD` of the centroid's.
     fingertip : icr.fingertip.FingertipSurface or None
         The fingertip-centre geometry behind a ``"fingertip"`` surface (vertices' contacts).
+    contact_generators : (n, g, 6) float or None
+        Fingertip surfaces: wrenches spanning every contact wrench of a fingertip centred on
+        each face (its sampled part, as ``touched``), from the features it touches
+        (:func:`icr.fingertip_field.feature_generators`): each vertex or edge contact with the
+        directions it really takes, not the normals of every face around it. None: the corner
+        wrenches of the ``touched`` faces.
     units : str
         The unit of the file's coordinates (``mesh`` is in metres): ``"m"``, ``"cm"``, ...
     body : str or None
@@ -100,6 +106,7 @@ class ContactSurface:
     touched: np.ndarray | None = None
     seedable: np.ndarray | None = None
     fingertip: object | None = None
+    contact_generators: np.ndarray | None = None
     units: str = "m"
     body: str | None = None
 
@@ -120,6 +127,8 @@ class ContactSurface:
     @property
     def n_generators(self) -> int:
         """Wrenches spanning each face's wrench set (:meth:`generators`)."""
+        if self.contact_generators is not None:
+            return self.contact_generators.shape[1]
         return 3 if self.touched is None else 3 * self.touched.shape[1]
 
     def generators(self, faces) -> np.ndarray:
@@ -131,6 +140,8 @@ class ContactSurface:
         A zone test passed by a face's generators holds for every contact of that face.
         """
         faces = np.asarray(faces, dtype=np.int64)
+        if self.contact_generators is not None:
+            return self.contact_generators[faces]
         if self.touched is None:
             return self.vertex_wrenches[faces]
         t = self.touched[faces]
@@ -147,6 +158,8 @@ class ContactSurface:
         """Smallest ``a . w`` over each face's generators for each zone normal ``a``,
         ``(n, f) float``: every contact of the face reaches at least that far."""
         normals = np.asarray(normals, dtype=float)
+        if self.contact_generators is not None:
+            return (self.contact_generators @ normals.T).min(axis=1)
         if self.touched is None:
             return (self.vertex_wrenches @ normals.T).min(axis=1)
         per_object = (self.base.vertex_wrenches @ normals.T).min(axis=1)  # (m, f)
@@ -363,7 +376,14 @@ class ContactSurface:
         tri = np.asarray(tips.vertices)[np.asarray(tips.faces)]
         centre = tri.mean(axis=1, keepdims=True)
         core = (centre + (tri - centre) * SEED_SHRINK).reshape(-1, 3)
-        sets = contact_sets(self.mesh, core, np.arange(len(core)).reshape(-1, 3), coplanar=False)
+        sets = contact_sets(
+            self.mesh,
+            core,
+            np.arange(len(core)).reshape(-1, 3),
+            coplanar=False,
+            reference_point=self.reference_point,
+            torque_length=self.torque_length,
+        )
         mesh = tips.to_trimesh()
         normals = -np.asarray(mesh.face_normals, dtype=float)
         area = mesh.area_faces
@@ -382,6 +402,7 @@ class ContactSurface:
             base=self,
             fingertip=tips,
             touched=sets.touched,
+            contact_generators=sets.generators,
             wrenches=wrenches,
         )
         # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
@@ -443,12 +464,22 @@ class ContactSurface:
         def inherit(values):
             return None if values is None else np.asarray(values)[parent]
 
-        touched = wrenches = None
+        touched = wrenches = generators = None
         if self.touched is not None:  # what the children touch, sampled again
             from .fingertip_field import contact_sets
 
             children = np.flatnonzero(split)
-            sets = contact_sets(self.base.mesh, mesh.vertices, mesh.faces[children])
+            sets = contact_sets(
+                self.base.mesh,
+                mesh.vertices,
+                mesh.faces[children],
+                reference_point=self.reference_point,
+                torque_length=self.torque_length,
+            )
+            if self.contact_generators is not None:
+                generators = _padded_rows(
+                    self.contact_generators[parent], sets.generators, children
+                )
             width = max(self.touched.shape[1], sets.touched.shape[1])
             touched = np.full((len(tris), width), -1, dtype=np.int64)
             touched[:, : self.touched.shape[1]] = self.touched[parent]
@@ -474,6 +505,7 @@ class ContactSurface:
             base=self.base if self.base is not None else self,
             fingertip=self.fingertip,
             touched=touched,
+            contact_generators=generators,
             seedable=inherit(self.seedable),
             # the central child's centroid is its face's: the same contact, the same wrench,
             # so the grasp's hull is unchanged
@@ -543,6 +575,20 @@ def _analysed(
         body=origin.body,
         **fields,
     )
+
+
+def _padded_rows(inherited, new, rows):
+    """``inherited`` ``(n, g, 6)`` with ``rows`` replaced by ``new`` ``(len(rows), h, 6)``, both
+    padded to the wider by repeating each row's first generator (the same hull)."""
+    width = max(inherited.shape[1], new.shape[1])
+
+    def pad(a):
+        extra = np.repeat(a[:, :1], width - a.shape[1], axis=1)
+        return np.concatenate([a, extra], axis=1)
+
+    out = pad(inherited)
+    out[rows] = pad(new)
+    return out
 
 
 def file_sha256(path) -> str:

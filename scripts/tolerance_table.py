@@ -7,6 +7,11 @@ contact points, as the product reported it before aim points. Prints a Markdown 
 writes it as JSON with the machine's core count.
 
     python scripts/tolerance_table.py [--alpha 0.5] [--seed 0] [--out table.json]
+    python scripts/tolerance_table.py --same-quality-as old.json   # each object at old's Q_r
+
+``--same-quality-as`` compares at one guarantee: each object's alpha is set so that its Q_r is
+the one that file's tolerance objective had (a tighter certification raises Q, and so the Q_r
+of a fixed alpha).
 """
 
 from __future__ import annotations
@@ -48,7 +53,17 @@ def main() -> None:
     ap.add_argument("--starts", type=int, default=icr.pipeline.DEFAULT_STARTS)
     ap.add_argument("--only", nargs="*", help="names to run (default: all)")
     ap.add_argument("--out", type=Path, help="write the rows as JSON")
+    ap.add_argument(
+        "--same-quality-as",
+        type=Path,
+        help="a table written by --out: run each object at the Q_r it had there",
+    )
     args = ap.parse_args()
+    targets = {}
+    if args.same_quality_as:
+        for row in json.loads(args.same_quality_as.read_text())["rows"]:
+            if "min_quality" in row.get("tolerance", {}):
+                targets[row["object"]] = row["tolerance"]["min_quality"]
     rows = []
     print(
         "| object | faces | r (mm) | analysed faces | Q_r | tolerance at Algorithm 2's points (mm) "
@@ -69,12 +84,16 @@ def main() -> None:
         surface = icr.prepare_surface(base, finger_radius=radius, coverage="face")
         t_surface = time.perf_counter() - t0
         out = {}
+        alpha = args.alpha
+        if name in targets:  # Q from a first run, then the alpha that gives the target Q_r
+            first = icr.run_pipeline(surface, alpha=1.0, seed=args.seed, coverage="face")
+            alpha = min(1.0, targets[name] / first.result.min_quality)
         for objective in ("quality", "tolerance"):
             t0 = time.perf_counter()
             try:
                 p = icr.run_pipeline(
                     surface,
-                    alpha=args.alpha,
+                    alpha=alpha,
                     seed=args.seed,
                     coverage="face",
                     objective=objective,
@@ -89,6 +108,7 @@ def main() -> None:
                 radii = region_tolerances(p.surface, r.grasp.faces, r.regions)
                 seed_tol = float(radii.min()) if np.isfinite(radii.min()) else None
             out[objective] = {
+                "alpha": alpha,
                 "min_quality": r.min_quality,
                 "tolerance_m": r.tolerance["min_m"],
                 "seed_tolerance_m": seed_tol,

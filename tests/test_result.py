@@ -107,9 +107,11 @@ def test_bad_result_files(tmp_path):
 
 
 def test_fingertip_result_checkable_from_its_files(tmp_path):
-    """A fingertip result names its surface of centres and, per region, the object faces its
-    fingertips touch: with trimesh and qhull alone, any grasp taking one corner wrench (a point
-    contact with that face's normal) from a touched face of each region keeps Q_r."""
+    """A fingertip result names its surface of centres and the object as analysed: with trimesh
+    and qhull alone, a grasp of seven fingertips centred anywhere on the regions (a third at
+    region face corners), each touching the object at its nearest point (found by brute force
+    over every object triangle), keeps Q_r; and the regions' contact patches hold the object
+    faces those fingertips touch."""
     result = icr.compute_icr(
         MODELS / "box.obj", alpha=0.5, seed=0, coverage="face", finger_radius=0.008
     )
@@ -132,10 +134,19 @@ def test_fingertip_result_checkable_from_its_files(tmp_path):
     c, lam = np.array(d["reference_point"]), d["torque_length"]
     rng = np.random.default_rng(0)
     worst = np.inf
-    for _ in range(300):
-        picks = [rng.choice(p) for p in d["contact_patches"]]
-        corners = mesh.vertices[mesh.faces[picks, rng.integers(0, 3, size=7)]]
-        n = -mesh.face_normals[picks]
-        w = np.hstack([n, np.cross(corners - c, n) / lam])
-        worst = min(worst, -ConvexHull(w).equations[:, -1].max())
+    triangles = mesh.triangles
+    for trial in range(40):
+        w = []
+        for region, patch in zip(d["regions"], d["contact_patches"], strict=True):
+            face = analysed.triangles[rng.choice(region)]
+            bary = np.eye(3)[rng.integers(0, 3)] if trial % 3 == 0 else rng.dirichlet(np.ones(3))
+            x = bary @ face
+            near = trimesh.triangles.closest_point(triangles, np.tile(x, (len(triangles), 1)))
+            k = int(np.argmin(np.linalg.norm(near - x, axis=1)))
+            n = (near[k] - x) / np.linalg.norm(near[k] - x)
+            assert k in patch or np.isclose(
+                np.linalg.norm(near[patch] - x, axis=1).min(), np.linalg.norm(near[k] - x)
+            )
+            w.append(np.concatenate([n, np.cross(x - c, n) / lam]))
+        worst = min(worst, -ConvexHull(np.array(w)).equations[:, -1].max())
     assert worst >= d["min_quality"] - 1e-12, (worst, d["min_quality"])
