@@ -300,6 +300,43 @@ def features_of(object_mesh, points, faces) -> np.ndarray:
     return out
 
 
+_COPLANAR = 1 - 1e-12
+"""Faces whose unit normals' dot product exceeds this lie in one plane."""
+
+
+def _flat_features(object_mesh):
+    """Inward normal of the flat patch around each vertex (NaN where its faces are not
+    coplanar), ``(v, 3)``, and the inward normals of the edges between coplanar faces as
+    ``(sorted keys a * V + b, normals)``."""
+    normals = -np.asarray(object_mesh.face_normals, dtype=float)
+    vf = np.asarray(object_mesh.vertex_faces)  # (v, d) padded with -1
+    around = normals[np.maximum(vf, 0)]  # (v, d, 3)
+    first = around[:, 0]
+    same = (np.einsum("vdx,vx->vd", around, first) > _COPLANAR) | (vf < 0)
+    flat_v = np.where(same.all(axis=1)[:, None] & (vf[:, :1] >= 0), first, np.nan)
+    adj = np.asarray(object_mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    edges = np.sort(
+        np.asarray(object_mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2), axis=1
+    )
+    coplanar = np.einsum("kx,kx->k", normals[adj[:, 0]], normals[adj[:, 1]]) > _COPLANAR
+    n_vertices = len(object_mesh.vertices)
+    keys = edges[coplanar, 0] * n_vertices + edges[coplanar, 1]
+    order = np.argsort(keys)
+    return flat_v, (keys[order], normals[adj[coplanar, 0]][order])
+
+
+def _edge_normals(flat_e, a, b, n_vertices):
+    """Inward normal of each edge ``(a, b)`` between coplanar faces, NaN for the others."""
+    keys, normals = flat_e
+    want = np.minimum(a, b) * n_vertices + np.maximum(a, b)
+    out = np.full((len(want), 3), np.nan)
+    if len(keys):
+        pos = np.clip(np.searchsorted(keys, want), 0, len(keys) - 1)
+        hit = keys[pos] == want
+        out[hit] = normals[pos[hit]]
+    return out
+
+
 def _unique_rows(per_face: np.ndarray) -> np.ndarray:
     """Each face's distinct features, ``(f, k, 3)``, padded with rows of -1."""
     f = per_face.shape[0]
@@ -370,6 +407,22 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     hi = np.clip(t.max(axis=2), 0, length)
     p_lo = ea + lo[..., None] * e
     p_hi = ea + hi[..., None] * e
+    # a vertex or edge inside a flat patch (the pieces of a refined face) is touched only along
+    # the patch's normal: the nearest point of x is that vertex or edge only when x - p is
+    # normal to the patch; the directions to the corners would be a needlessly wide cone
+    flat_v, flat_e = _flat_features(object_mesh)
+    kv = np.where(kind == VERTEX, a, 0)
+    flat_n = np.where((kind == VERTEX)[..., None], flat_v[kv], np.nan)
+    on_edge = kind == EDGE
+    if on_edge.any():
+        flat_n[on_edge] = _edge_normals(flat_e, a[on_edge], b[on_edge], len(verts))
+    flat = np.all(np.isfinite(flat_n), axis=-1)
+    kind = np.where(flat, FACE, kind)
+    face_n = np.where(
+        flat[..., None, None],
+        np.broadcast_to(np.nan_to_num(flat_n)[:, :, None, :], face_n.shape),
+        face_n,
+    )
     is_face = (kind == FACE)[..., None, None]
     is_vertex = (kind == VERTEX)[..., None, None]
     is_edge = (kind == EDGE)[..., None, None]

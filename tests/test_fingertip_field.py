@@ -10,7 +10,7 @@ import pytest
 from conftest import MODELS, shared_mesh
 
 import icr
-from icr.fingertip_field import feature_faces
+from icr.fingertip_field import contact_sets, feature_faces, features_of
 
 
 def _fingertip_surface(path, radius):
@@ -92,3 +92,51 @@ def test_box_sides_touch_their_own_face(box_surface):
     # the wrench of a face's centroid is the exact contact's: a normal of the box
     n = surface.wrenches[flat & surface.valid, :3]
     np.testing.assert_allclose(np.abs(n).max(axis=1), 1.0, atol=1e-9)
+
+
+def test_feature_generators_span_the_true_contacts():
+    """For fingertips centred anywhere on a face of the knight's surface of centres, the
+    contact coal finds (nearest point, normal from the centre to it) has a wrench that reaches,
+    along any direction that all the face's generators reach positively, at least as far as
+    the least of them: the property the zone test relies on (``feature_generators``)."""
+    surface = _fingertip_surface(MODELS / "knight.obj", 0.0044)
+    obj = surface.base.mesh
+    rng = np.random.default_rng(3)
+    faces = rng.choice(np.flatnonzero(surface.valid), size=60, replace=False)
+    tri_faces = np.asarray(surface.mesh.faces)[faces]
+    sets = contact_sets(
+        obj,
+        np.asarray(surface.mesh.vertices),
+        tri_faces,
+        reference_point=surface.reference_point,
+        torque_length=surface.torque_length,
+    )
+    nearest = _coal_nearest(obj)
+    checked = missed = 0
+    for k, f in enumerate(faces):
+        tri = surface.mesh.triangles[f]
+        bary = rng.dirichlet(np.ones(3), size=40)
+        bary[:3] = np.eye(3)
+        x = bary @ tri
+        found = [nearest(p) for p in x]
+        near = np.array([q[0] for q in found])
+        feat = features_of(obj, near, np.array([q[1] for q in found]))
+        recorded = {tuple(r) for r in sets.features[k].tolist()}
+        known = np.array([tuple(r) in recorded for r in feat.tolist()])
+        missed += int((~known).sum())
+        n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
+        w = icr.contact_wrenches(x, n, surface.reference_point, surface.torque_length)[known]
+        g = sets.generators[k]
+        centre = g.mean(axis=0) / np.linalg.norm(g.mean(axis=0))
+        for _ in range(20):
+            a = centre + 0.3 * rng.standard_normal(6)
+            a /= np.linalg.norm(a)
+            low = (g @ a).min()
+            if low <= 0:
+                continue
+            checked += 1
+            assert (w @ a).min() >= low - 1e-12, (f, (w @ a).min(), low)
+    assert checked > 300
+    # features touched between the 13 samples of a whole face are rare: 27 of these 2,400
+    # (certified regions are faces split twice, each sampled again; see the test above)
+    assert missed <= 0.02 * 60 * 40, missed
