@@ -80,47 +80,60 @@ class Regions:
         )
 
 
-def face_reach(surface: ContactSurface, normals) -> np.ndarray:
-    """Least reach of every face along each zone normal, ``(n, f) float``: the smallest
-    ``a . w`` over the wrenches spanning its contacts (its three vertex wrenches on a flat face;
-    on a fingertip surface those of the object faces it touches), so that every contact of the
-    face reaches at least that far (:meth:`ContactSurface.least_reach`)."""
-    return surface.least_reach(normals)
+def face_reach_of(surface: ContactSurface, faces, normals) -> np.ndarray:
+    """Least reach of the given faces along each normal, ``(k, f) float``: the smallest
+    ``a . w`` over each face's generators (:meth:`ContactSurface.generators`), so that every
+    contact of the face reaches at least that far."""
+    return (surface.generators(np.asarray(faces, dtype=np.int64)) @ np.asarray(normals).T).min(
+        axis=1
+    )
 
 
-def zone_members(reach, min_quality, incident, valid) -> list[np.ndarray]:
-    """Faces whose reach along every facet at finger ``i`` is at least ``min_quality``, for each
-    finger: ``(n,) bool`` each.
+def grow_zone_regions(
+    surface: ContactSurface, seeds, zone_normals, min_quality: float, *, membership="face"
+) -> list[tuple[int, ...]]:
+    """Algorithm 3's regions, grown ring by ring: for each finger, the faces reached from its
+    seed over edge neighbours through faces in its zone (the seed first, then each ring of
+    neighbours).
+
+    A face's reach is computed only when the region reaches it: the regions of a grasp cover a
+    few percent of a 25k-face surface, and the reach of every face along every zone normal was
+    most of the tolerance search's time.
 
     Parameters
     ----------
-    reach : (n, f) float
-        Reach of every face along every facet normal.
-    incident : list of (m_i,) int
-        Facets containing each finger.
-    valid : (n,) bool
+    seeds : (k,) int
+        The grasp's faces (always members of their regions).
+    zone_normals : sequence of (m_i, 6) float
+        The normals of the facets bounding each finger's zone.
+    membership : {"face", "centroid"}
+        A face is in a zone when every one of its generators (every contact on it) is, or when
+        its centroid's wrench is.
     """
-    ok = (reach >= min_quality) & valid[:, None]
-    if len(incident) == 7 and reach.shape[1] == 7:
-        # a simplex: finger i lies on every facet but the one opposite it
-        count = ok.sum(axis=1)
-        return [(count == 7) | ((count == 6) & ~ok[:, i]) for i in range(7)]
-    return [np.all(ok[:, inc], axis=1) for inc in incident]
-
-
-def grow_region(surface: ContactSurface, seed: int, member: np.ndarray) -> tuple[int, ...]:
-    """Faces reached from ``seed`` over edge neighbours through ``member`` faces, in
-    breadth-first order (the seed first)."""
-    from scipy.sparse.csgraph import breadth_first_order
-
-    keep = np.flatnonzero(member)
-    if keep.size <= 1:
-        return (int(seed),)
-    position = np.full(surface.n_faces, -1)
-    position[keep] = np.arange(keep.size)
-    sub = surface.neighbours[keep][:, keep]
-    order = breadth_first_order(sub, int(position[seed]), directed=False, return_predecessors=False)
-    return tuple(int(f) for f in keep[order])
+    neighbours = surface.neighbours
+    valid = surface.valid
+    out = []
+    for seed, normals in zip(seeds, zone_normals, strict=True):
+        normals = np.asarray(normals, dtype=float)
+        seen = np.zeros(surface.n_faces, dtype=bool)
+        seen[seed] = True
+        rings = [np.array([int(seed)])]
+        frontier = rings[0]
+        while frontier.size:
+            near = np.unique(neighbours[frontier].indices)
+            near = near[~seen[near]]
+            seen[near] = True
+            near = near[valid[near]]
+            if near.size and len(normals):  # a finger on no facet: its zone is everything
+                if membership == "centroid":
+                    reach = (surface.wrenches[near] @ normals.T).min(axis=1)
+                else:
+                    reach = (surface.generators(near) @ normals.T).min(axis=(1, 2))
+                near = near[reach >= min_quality]
+            frontier = near
+            rings.append(frontier)
+        out.append(tuple(int(f) for f in np.concatenate(rings)))
+    return out
 
 
 def compute_regions(
@@ -170,20 +183,15 @@ def compute_regions(
     if facets is None or facets.quality <= 0:
         raise NoForceClosureError(f"grasp {faces.tolist()} is not force closure; it has no regions")
 
-    # Reach of every face along every facet normal, once: (n, f). A face's reach is that of its
-    # centroid, or the least of its three vertices' (the whole face then lies beyond).
-    if coverage == "centroid":
-        reach = surface.wrenches @ facets.normals.T
-    else:  # every contact of a face: its generators (ContactSurface.least_reach)
-        reach = face_reach(surface, facets.normals)
     incident = [facets.incident(i) for i in range(len(faces))]
     if coverage == "centroid":
         q = facets.quality
     else:  # the face quality, from the very numbers the membership test compares
         # a finger on no facet (an interior point of a hull of more than seven) is unconstrained
+        reach = face_reach_of(surface, faces, facets.normals)  # (k, f)
         q = float(
             min(
-                (reach[f, inc].min() for f, inc in zip(faces, incident, strict=True) if inc.size),
+                (reach[i, inc].min() for i, inc in enumerate(incident) if inc.size),
                 default=np.inf,
             )
         )
@@ -203,10 +211,9 @@ def compute_regions(
                 "guarantees; no region can carry it"
             )
         q_r = float(min(min_quality, q))
-    regions = []
-    for seed, member in zip(faces, zone_members(reach, q_r, incident, surface.valid), strict=True):
-        member[seed] = True  # reach >= q >= q_r there; rounding of alpha * q must not drop it
-        regions.append(grow_region(surface, int(seed), member))
+    regions = grow_zone_regions(
+        surface, faces, [facets.normals[inc] for inc in incident], q_r, membership=coverage
+    )
     zone_normals = [facets.normals[inc] for inc in incident]
     return Regions(
         faces=tuple(regions),

@@ -42,7 +42,7 @@ from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .positioning import AimPoints, aim_points
 from .quality import face_quality, hull_facets
-from .regions import Regions, face_reach, grow_region, zone_members
+from .regions import Regions, grow_zone_regions
 from .surface import ContactSurface
 
 _MAX_ROUNDS = 12
@@ -127,16 +127,13 @@ def score_grasp(
     if feasible == "centroid" and facets.quality < min_quality:
         return None
     incident = [facets.incident(i) for i in range(len(faces))]
-    if membership == "centroid":
-        reach = surface.wrenches @ facets.normals.T
-    else:
-        reach = face_reach(surface, facets.normals)
-    regions = []
-    for seed, member in zip(
-        faces, zone_members(reach, min_quality, incident, surface.valid), strict=True
-    ):
-        member[seed] = True
-        regions.append(grow_region(surface, int(seed), member))
+    regions = grow_zone_regions(
+        surface,
+        faces,
+        [facets.normals[inc] for inc in incident],
+        min_quality,
+        membership=membership,
+    )
     grasp = Grasp(tuple(int(f) for f in faces), facets.quality, fq)
     return Candidate(
         grasp,
@@ -178,7 +175,11 @@ def linear_tolerance(inverse, jacobians, min_quality) -> np.ndarray:
     norm = np.linalg.norm(g, axis=-1)
     d = h / norm  # (..., 7) facet distances
     a = g / norm[..., None]  # (..., 7 facets, 6), up to sign
-    sens = np.linalg.norm(np.einsum("...jd,...kdm->...jkm", a, jacobians), axis=-1)
+    # (..., 7 facets, 6) @ (..., 6, 7 fingers x 2): batched matmul, several times einsum's speed
+    jac = np.moveaxis(jacobians, -3, -2)  # (..., 6, 7, 2)
+    flat = jac.reshape(*jac.shape[:-2], jac.shape[-2] * jac.shape[-1])
+    proj = (a @ flat).reshape(*a.shape[:-1], jac.shape[-2], jac.shape[-1])  # (..., j, k, 2)
+    sens = np.sqrt(np.sum(proj * proj, axis=-1))
     slack = np.broadcast_to(d[..., :, None] - min_quality, sens.shape)  # (..., facet j, finger k)
     val = slack / np.maximum(sens, 1e-12)
     val = np.where(slack < 0, slack * 1e6, val)  # infeasible: ranked by how far

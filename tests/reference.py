@@ -115,3 +115,27 @@ def face_quality_qhull(vertex_wrenches, centroid_wrenches) -> float:
         eq = hull.equations[np.any(hull.simplices == k, axis=1)]
         best = min(best, float((verts @ eq[:, :6].T).min()))
     return best
+
+
+def regions_by_components(surface, seeds, zone_normals, min_quality, membership="face"):
+    """Algorithm 3's regions the slow way: every face's membership of every zone at once, then
+    the connected component (scipy's labelling of the member faces' adjacency graph) holding
+    each seed; as sets of faces."""
+    from scipy.sparse.csgraph import connected_components
+
+    out = []
+    everything = np.arange(surface.n_faces)
+    for seed, normals in zip(seeds, zone_normals, strict=True):
+        if membership == "centroid":
+            reach = (surface.wrenches @ np.asarray(normals).T).min(axis=1)
+        else:
+            reach = np.array(
+                [(surface.generators([f])[0] @ np.asarray(normals).T).min() for f in everything]
+            )
+        member = surface.valid & (reach >= min_quality)
+        member[seed] = True
+        keep = np.flatnonzero(member)
+        _, label = connected_components(surface.neighbours[keep][:, keep], directed=False)
+        mine = label[np.searchsorted(keep, seed)]
+        out.append(set(keep[label == mine].tolist()))
+    return out

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import trimesh
-from conftest import shared_mesh
+from conftest import MODELS, shared_mesh
 from reference import quality_qhull
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -190,3 +190,29 @@ def test_unknown_coverage(box_surface):
     grasp = _optimum(box_surface, 0)
     with pytest.raises(icr.ParameterError, match="coverage"):
         icr.compute_regions(box_surface, grasp, coverage="vertex")
+
+
+@pytest.mark.parametrize("membership", ["face", "centroid"])
+def test_regions_grown_ring_by_ring_are_the_connected_zones(membership):
+    """The regions grown ring by ring, computing a face's reach only when reached, are the
+    connected components of the zone members holding each seed (every face tested, scipy's
+    labelling): on the box's fingertip surface, whose generators come from several features."""
+    from reference import regions_by_components
+
+    from icr.quality import hull_facets
+    from icr.regions import grow_zone_regions
+
+    surface = icr.prepare_surface(
+        icr.load_surface(MODELS / "box.obj"), finger_radius=0.008, coverage="face"
+    )
+    p = icr.run_pipeline(surface, alpha=0.5, seed=0, coverage="face")
+    surface = p.surface  # the certified one: faces split about the regions, sampled again
+    faces = np.asarray(p.result.grasp.faces)
+    facets = hull_facets(surface.wrenches[faces])
+    normals = [facets.normals[facets.incident(i)] for i in range(7)]
+    for q_r in (p.result.min_quality, 0.5 * p.result.min_quality):
+        grown = grow_zone_regions(surface, faces, normals, q_r, membership=membership)
+        reference = regions_by_components(surface, faces, normals, q_r, membership)
+        assert [set(r) for r in grown] == reference
+        assert all(r[0] == f for r, f in zip(grown, faces, strict=True))
+        assert sum(len(r) for r in grown) > 7 * 20  # regions, not lone seeds
