@@ -8,6 +8,7 @@ import coal
 import numpy as np
 import pytest
 from conftest import MODELS, shared_mesh
+from scipy.spatial import cKDTree
 
 import icr
 from icr.fingertip_field import contact_sets, feature_faces, features_of
@@ -57,7 +58,7 @@ def test_coal_contacts_of_region_points_keep_the_guarantee(name):
     surface, result = p.surface, p.result
     nearest = _coal_nearest(surface.base.mesh)
     rng = np.random.default_rng(0)
-    gaps, misses = [], 0
+    gaps, centres, misses = [], [], 0
     for i, region in enumerate(result.regions):
         picks = rng.choice(np.asarray(region), size=143)
         bary = rng.dirichlet(np.ones(3), size=len(picks))
@@ -70,15 +71,19 @@ def test_coal_contacts_of_region_points_keep_the_guarantee(name):
         reach = (w @ p.regions.zone_normals[i].T).min(axis=1)
         assert reach.min() >= result.min_quality * (1 - 1e-9), (i, reach.min())
         gaps.append(np.linalg.norm(near - points, axis=1))
+        centres.append(points)
         around = feature_faces(surface.base.mesh, near, np.array([f[1] for f in found]))
         for k, f in enumerate(picks):
             recorded = set(surface.touched[f][surface.touched[f] >= 0].tolist())
             misses += not set(around[k][around[k] >= 0].tolist()) <= recorded
-    # flat faces under the curved surface of centres, within 5 % of the radius, except faces
-    # that span a crease of it (where the sphere touches two object points at once) and the
-    # midpoints that split them, which lie above the crease: measured at most 6.2 % (knight, 2
-    # of these 1,001 centres) and 8.5 % (mug, 3), so 10 % is the bound
-    np.testing.assert_allclose(np.concatenate(gaps), radius, rtol=0.10)
+    # the flat faces lie on or just under the curved surface of centres (within 5 % of the
+    # radius), and above it only where they span one of its creases (the sphere touching two
+    # object points at once): never farther than r plus the distance to the nearest vertex of
+    # the surface as built, which lies at distance r (the distance is 1-Lipschitz)
+    gaps, points = np.concatenate(gaps), np.concatenate(centres)
+    snapped, _ = cKDTree(np.asarray(surface.fingertip.vertices)).query(points)
+    assert gaps.min() >= 0.95 * radius
+    assert np.all(gaps <= radius + snapped + 1e-9)
     assert misses <= 10, f"{misses} of 1,001 contacts touch a face the samples did not record"
 
 

@@ -23,7 +23,7 @@ def add_parser(sub):
         "run",
         help="the main job: regions for real fingertips, then physics",
         description="Regions of fingertip centres for spherical fingertips (default "
-        "radius 8 mm, or 6%% of the object's diagonal if smaller), widened for positioning "
+        "radius 8 mm, or 6 % of the object's diagonal if smaller), widened for positioning "
         "tolerance, then validation in MuJoCo; writes a report folder.",
     )
     run_p.add_argument("mesh", nargs="?", help="mesh file (default: the bundled knight)")
