@@ -168,9 +168,13 @@ class ContactSurface:
         return reach.min(axis=1)
 
     def contact_normals(self, faces) -> list[np.ndarray]:
-        """Inward normals of the object faces each face's contacts lie among (its own normal
-        for flat faces), for comparing physics' contact normals with the analysis."""
+        """The contact normals each face's analysis allowed, for comparing physics' contact
+        normals with it: those of its generators on a fingertip surface built here (every
+        contact normal of the face lies in their cone), the normals of the object faces it
+        touches on one read from a result's files, its own normal on a flat surface."""
         faces = np.asarray(faces, dtype=np.int64)
+        if self.contact_generators is not None:  # the normals the zone test used
+            return [np.unique(g[:, :3], axis=0) for g in self.contact_generators[faces]]
         if self.touched is None:
             return [self.normals[f][None] for f in faces]
         return [self.base.normals[t[t >= 0]] for t in self.touched[faces]]
