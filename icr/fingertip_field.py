@@ -37,6 +37,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import trimesh
 
 FEATURE_TOL = 1e-7
 """A barycentric coordinate below this puts the nearest point on the face's edge (two below:
@@ -306,14 +307,19 @@ _COPLANAR = 1 - 1e-12
 
 def _flat_features(object_mesh):
     """Inward normal of the flat patch around each vertex (NaN where its faces are not
-    coplanar), ``(v, 3)``, and the inward normals of the edges between coplanar faces as
-    ``(sorted keys a * V + b, normals)``."""
+    coplanar or it lies on the mesh's border), ``(v, 3)``, and the inward normals of the edges
+    between coplanar faces as ``(sorted keys a * V + b, normals)``."""
     normals = -np.asarray(object_mesh.face_normals, dtype=float)
     vf = np.asarray(object_mesh.vertex_faces)  # (v, d) padded with -1
     around = normals[np.maximum(vf, 0)]  # (v, d, 3)
     first = around[:, 0]
     same = (np.einsum("vdx,vx->vd", around, first) > _COPLANAR) | (vf < 0)
-    flat_v = np.where(same.all(axis=1)[:, None] & (vf[:, :1] >= 0), first, np.nan)
+    # a vertex on the border of an open mesh is touched from beyond the border too
+    edges = np.asarray(object_mesh.edges_sorted)
+    border = edges[trimesh.grouping.group_rows(edges, require_count=1)]
+    inner = np.ones(len(vf), dtype=bool)
+    inner[border.ravel()] = False
+    flat_v = np.where((same.all(axis=1) & inner & (vf[:, 0] >= 0))[:, None], first, np.nan)
     adj = np.asarray(object_mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
     edges = np.sort(
         np.asarray(object_mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2), axis=1

@@ -7,6 +7,7 @@ import warnings
 import coal
 import numpy as np
 import pytest
+import trimesh
 from conftest import MODELS, shared_mesh
 from scipy.spatial import cKDTree
 
@@ -145,3 +146,28 @@ def test_feature_generators_span_the_true_contacts():
     # features touched between the 13 samples of a whole face are rare: 27 of these 2,400
     # (certified regions are faces split twice, each sampled again; see the test above)
     assert missed <= 0.02 * 60 * 40, missed
+
+
+def test_flat_features_are_interior_to_a_flat_patch():
+    """A vertex counts as flat (touched only along the patch's normal) when every face around
+    it lies in one plane and it is not on the border of an open mesh, from beyond which it is
+    touched along any direction; an edge when its two faces are coplanar."""
+    from icr.fingertip_field import _flat_features
+
+    grid = np.stack(np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij"), -1).reshape(-1, 2)
+    verts = np.column_stack([grid, np.zeros(len(grid))]) * 0.01
+    faces = []
+    for i in range(3):
+        for j in range(3):
+            a, b, c, d = 4 * i + j, 4 * i + j + 1, 4 * (i + 1) + j, 4 * (i + 1) + j + 1
+            faces += [(a, c, b), (b, c, d)]
+    sheet = trimesh.Trimesh(verts, faces, process=False)
+    flat_v, (keys, normals) = _flat_features(sheet)
+    np.testing.assert_allclose(np.abs(normals[:, 2]), 1.0)
+    interior = {5, 6, 9, 10}
+    assert {int(v) for v in np.flatnonzero(np.isfinite(flat_v[:, 0]))} == interior
+    np.testing.assert_allclose(np.abs(flat_v[sorted(interior), 2]), 1.0)
+    assert len(keys) == len(sheet.face_adjacency)  # every inner edge lies in the plane
+    cube = trimesh.creation.box(extents=(0.02, 0.02, 0.02)).subdivide()
+    flat_v, (keys, _) = _flat_features(cube)
+    assert np.isfinite(flat_v[:, 0]).sum() == 6  # the centres of the sides, not edges or corners
