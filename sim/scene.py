@@ -174,8 +174,9 @@ def _collision_pieces(surface, patch, finger, thickness, tol):
     """Convex pieces whose outer surface is the patch: each convex group of faces
     (:func:`_convex_clusters`) with its vertices copied inward along the group's mean normal,
     whose hull has exactly the group's faces on top (every vertex, moved or not, lies on the
-    inner side of every face); side and bottom walls stay inside the object. Concave creases
-    split groups, so they are reproduced exactly."""
+    inner side of every face); side and bottom walls stay inside the object but near the
+    piece's rim, where they may leave it by up to ``thickness`` (hence thin pieces). Concave
+    creases split groups, so they are reproduced exactly."""
     mesh = surface.mesh
     for k, group in enumerate(_convex_clusters(surface, patch, tol)):
         verts = mesh.vertices[np.unique(mesh.faces[group])]
@@ -257,7 +258,13 @@ def build_scene(
 
     solref = [config.contact_timeconst, config.contact_dampratio]
     solimp = [_SOLIMP[0], _SOLIMP[1], _SOLIMP[2] * r, 0.5, 2]
-    thickness = r
+    # Thin pieces: a piece's side walls leave the object's surface where the surface beyond
+    # the piece curves away faster than the piece's mean normal, by up to the thickness. With
+    # the thickness r, pieces near the knight's ridges poked out under a finger by up to 0.83 mm
+    # and MuJoCo's contact normal lay up to 75 degrees from coal's (10 of 200 ICR grasps
+    # escaped); at r / 16 those grasps' normals agree within 3.6 degrees. The finger never
+    # sinks that deep (its contacts are stiff: solimp width 1 % of r).
+    thickness = r / 16
     patch_radius = config.patch_radius(surface.torque_length)
     tree = cKDTree(mesh.vertices)
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
