@@ -387,59 +387,51 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     normals = -np.asarray(object_mesh.face_normals, dtype=float)  # inward
     c = np.asarray(reference_point, dtype=float)
     x = np.asarray(triangles, dtype=float)  # (f, 3, 3)
-    kind, a, b = features[..., 0], features[..., 1], features[..., 2]  # (f, k)
-    f, k = kind.shape
-    gen_n = np.zeros((f, k, 6, 3))
-    gen_p = np.zeros((f, k, 6, 3))
-    xs = np.broadcast_to(x[:, None, :, :], (f, k, 3, 3))
-    # faces: (x_l, n_F), twice
-    nf = normals[np.where(kind == FACE, a, 0)]  # (f, k, 3)
-    face_n = np.broadcast_to(nf[:, :, None, :], (f, k, 3, 3))
-    face_p = xs
-    # vertices: (v, unit(v - x_l)), twice
-    v = verts[np.where(kind == VERTEX, a, 0)]  # (f, k, 3)
-    dv = v[:, :, None, :] - xs
-    vert_n = dv / np.maximum(np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300)
-    vert_p = np.broadcast_to(v[:, :, None, :], (f, k, 3, 3))
-    # edges: (p_lo | p_hi, unit(P (a - x_l)))
-    ea, eb = verts[np.where(kind == EDGE, a, 0)], verts[np.where(kind == EDGE, b, 0)]
-    length = np.linalg.norm(eb - ea, axis=-1)  # (f, k)
-    e = (eb - ea) / np.maximum(length, 1e-300)[..., None]
-    rel = xs - ea[:, :, None, :]  # x_l - a
-    t = np.einsum("fkld,fkd->fkl", rel, e)
-    perp = -(rel - t[..., None] * e[:, :, None, :])  # P (a - x_l)
-    edge_n = perp / np.maximum(np.linalg.norm(perp, axis=-1, keepdims=True), 1e-300)
-    lo = np.clip(t.min(axis=2), 0, length)
-    hi = np.clip(t.max(axis=2), 0, length)
-    p_lo = ea + lo[..., None] * e
-    p_hi = ea + hi[..., None] * e
+    f, k = features.shape[:2]
+    kind, a, b = (features[..., i].ravel() for i in range(3))  # one slot per (face, feature)
+    owner = np.repeat(np.arange(f), k)
     # a vertex or edge inside a flat patch (the pieces of a refined face) is touched only along
     # the patch's normal: the nearest point of x is that vertex or edge only when x - p is
     # normal to the patch; the directions to the corners would be a needlessly wide cone
     flat_v, flat_e = _flat_features(object_mesh)
-    kv = np.where(kind == VERTEX, a, 0)
-    flat_n = np.where((kind == VERTEX)[..., None], flat_v[kv], np.nan)
-    on_edge = kind == EDGE
-    if on_edge.any():
-        flat_n[on_edge] = _edge_normals(flat_e, a[on_edge], b[on_edge], len(verts))
-    flat = np.all(np.isfinite(flat_n), axis=-1)
-    kind = np.where(flat, FACE, kind)
-    face_n = np.where(
-        flat[..., None, None],
-        np.broadcast_to(np.nan_to_num(flat_n)[:, :, None, :], face_n.shape),
-        face_n,
+    face_normal = np.full((len(kind), 3), np.nan)
+    at = np.flatnonzero(kind == FACE)
+    face_normal[at] = normals[a[at]]
+    at = np.flatnonzero(kind == VERTEX)
+    face_normal[at] = flat_v[a[at]]
+    at = np.flatnonzero(kind == EDGE)
+    face_normal[at] = _edge_normals(flat_e, a[at], b[at], len(verts))
+    kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
+    gen_n = np.empty((len(kind), 6, 3))
+    gen_p = np.empty((len(kind), 6, 3))
+    # faces: (x_l, n_F), twice
+    at = np.flatnonzero(kind == FACE)
+    gen_n[at] = face_normal[at, None, :]
+    gen_p[at, :3] = gen_p[at, 3:] = x[owner[at]]
+    # vertices: (v, unit(v - x_l)), twice
+    at = np.flatnonzero(kind == VERTEX)
+    v = verts[a[at]]
+    dv = v[:, None, :] - x[owner[at]]
+    gen_n[at, :3] = gen_n[at, 3:] = dv / np.maximum(
+        np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300
     )
-    is_face = (kind == FACE)[..., None, None]
-    is_vertex = (kind == VERTEX)[..., None, None]
-    is_edge = (kind == EDGE)[..., None, None]
-    for half in range(2):
-        sl = slice(3 * half, 3 * half + 3)
-        edge_p = np.broadcast_to((p_lo if half == 0 else p_hi)[:, :, None, :], (f, k, 3, 3))
-        gen_n[:, :, sl] = np.where(is_face, face_n, np.where(is_vertex, vert_n, edge_n))
-        gen_p[:, :, sl] = np.where(is_face, face_p, np.where(is_vertex, vert_p, edge_p))
-    # padding rows (kind -1) repeat the first feature's generators
-    pad = ~(is_face | is_vertex | is_edge)[..., 0, 0]
-    gen_n = np.where(pad[..., None, None], gen_n[:, :1], gen_n)
-    gen_p = np.where(pad[..., None, None], gen_p[:, :1], gen_p)
+    gen_p[at] = v[:, None, :]
+    # edges: (p_lo | p_hi, unit(P (a - x_l)))
+    at = np.flatnonzero(kind == EDGE)
+    ea, eb = verts[a[at]], verts[b[at]]
+    length = np.linalg.norm(eb - ea, axis=-1)
+    e = (eb - ea) / np.maximum(length, 1e-300)[:, None]
+    rel = x[owner[at]] - ea[:, None, :]  # x_l - a
+    t = np.einsum("sld,sd->sl", rel, e)
+    perp = -(rel - t[..., None] * e[:, None, :])  # P (a - x_l)
+    gen_n[at, :3] = gen_n[at, 3:] = perp / np.maximum(
+        np.linalg.norm(perp, axis=-1, keepdims=True), 1e-300
+    )
+    gen_p[at, :3] = (ea + np.clip(t.min(axis=1), 0, length)[:, None] * e)[:, None, :]
+    gen_p[at, 3:] = (ea + np.clip(t.max(axis=1), 0, length)[:, None] * e)[:, None, :]
+    # padding slots (kind -1) repeat their face's first feature, which is always a real one
+    at = np.flatnonzero(kind < 0)
+    gen_n[at] = gen_n[owner[at] * k]
+    gen_p[at] = gen_p[owner[at] * k]
     torque = np.cross(gen_p - c, gen_n) / float(torque_length)
     return np.concatenate([gen_n, torque], axis=-1).reshape(f, 6 * k, 6)
