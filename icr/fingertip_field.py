@@ -360,6 +360,104 @@ def _unique_rows(per_face: np.ndarray) -> np.ndarray:
     return out
 
 
+def _edge_face_normals(object_mesh):
+    """Inward normals of the two faces of every edge between two faces, as
+    ``(sorted keys a * V + b, normals of the first faces, normals of the second)``."""
+    normals = -np.asarray(object_mesh.face_normals, dtype=float)
+    adj = np.asarray(object_mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+    edges = np.sort(
+        np.asarray(object_mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2), axis=1
+    )
+    keys = edges[:, 0] * len(object_mesh.vertices) + edges[:, 1]
+    order = np.argsort(keys)
+    return keys[order], normals[adj[order, 0]], normals[adj[order, 1]]
+
+
+def _lookup_edges(table, a, b, n_vertices):
+    """The two face normals of each edge ``(a, b)`` (NaN for an edge of one face)."""
+    keys, first, second = table
+    want = np.minimum(a, b) * n_vertices + np.maximum(a, b)
+    n_a = np.full((len(want), 3), np.nan)
+    n_b = np.full((len(want), 3), np.nan)
+    if len(keys):
+        pos = np.clip(np.searchsorted(keys, want), 0, len(keys) - 1)
+        hit = keys[pos] == want
+        n_a[hit], n_b[hit] = first[pos[hit]], second[pos[hit]]
+    return n_a, n_b
+
+
+def _edge_extremes(ea, eb, corners, n_a=None, n_b=None):
+    """For fingertips centred in each triangle ``corners`` (s, 3, 3) and touching the inside
+    of the edge ``ea``-``eb`` (s, 3): the extreme contacts on the edge and the two extreme
+    inward normals, ``(p_lo, p_hi, u_lo, u_hi)``, each ``(s, 3)``.
+
+    Such a centre ``x`` projects inside the edge, so it lies in the part of the triangle between
+    the two planes normal to the edge through its ends (a polygon whose vertices are the
+    triangle's corners inside that slab and the points where its sides cross the planes), and
+    its normal is the direction of ``P (p - x)``, ``P = I - e e^T``: a vector in the plane
+    normal to the edge, a convex combination of the polygon vertices' own. Its angle about the
+    edge lies between theirs, so it is a combination of the two extreme directions with weights
+    summing to at least one. The edge is the nearest feature only for centres in its wedge,
+    whose normals lie between the inward normals ``n_a``, ``n_b`` of its two faces: the angles
+    are also kept within theirs (where given, and where the two ranges overlap).
+    """
+    length = np.linalg.norm(eb - ea, axis=-1)
+    e = (eb - ea) / np.maximum(length, 1e-300)[:, None]
+    t = np.einsum("sld,sd->sl", corners - ea[:, None, :], e)  # (s, 3)
+    points = [corners]
+    inside = [(t >= 0) & (t <= length[:, None])]
+    for lo, hi in ((0, 1), (1, 2), (2, 0)):
+        for level in (np.zeros_like(length), length):
+            d_lo, d_hi = t[:, lo] - level, t[:, hi] - level
+            cross = d_lo * d_hi < 0
+            w = np.where(cross, d_lo / np.where(cross, d_lo - d_hi, 1.0), 0.0)
+            points.append(
+                (corners[:, lo] + w[:, None] * (corners[:, hi] - corners[:, lo]))[:, None]
+            )
+            inside.append(cross[:, None])
+    points = np.concatenate(points, axis=1)  # (s, 9, 3)
+    inside = np.concatenate(inside, axis=1)
+    none = ~inside.any(axis=1)  # rounding: keep the corners
+    inside[none, :3] = True
+    rel = ea[:, None, :] - points  # p - x up to the component along the edge
+    perp = rel - np.einsum("snd,sd->sn", rel, e)[:, :, None] * e[:, None, :]
+    mean = np.where(inside[:, :, None], perp, 0.0).sum(axis=1)
+    e1 = mean / np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
+    e2 = np.cross(e, e1)
+    angle = np.arctan2(np.einsum("snd,sd->sn", perp, e2), np.einsum("snd,sd->sn", perp, e1))
+    lo_angle = np.where(inside, angle, np.inf).min(axis=1)
+    hi_angle = np.where(inside, angle, -np.inf).max(axis=1)
+    if n_a is not None:
+        face_angles = np.stack(
+            [
+                np.arctan2(np.einsum("sd,sd->s", n, e2), np.einsum("sd,sd->s", n, e1))
+                for n in (n_a, n_b)
+            ]
+        )
+        arc_lo, arc_hi = face_angles.min(axis=0), face_angles.max(axis=0)
+        lo, hi = np.maximum(lo_angle, arc_lo), np.minimum(hi_angle, arc_hi)
+        use = np.isfinite(arc_lo) & np.isfinite(arc_hi) & (lo <= hi) & (arc_hi - arc_lo < np.pi)
+        lo_angle, hi_angle = np.where(use, lo, lo_angle), np.where(use, hi, hi_angle)
+
+    def direction(theta):
+        return np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
+
+    # the edge parameters of the polygon: its corners' (all three where it is empty) and the
+    # planes it crosses (a polygon without corners in the slab crosses both)
+    corner_in = inside[:, :3] | none[:, None]
+    t_lo = np.clip(np.where(corner_in, t, np.inf).min(axis=1), 0, length)
+    t_hi = np.clip(np.where(corner_in, t, -np.inf).max(axis=1), 0, length)
+    crossing = inside[:, 3:].reshape(-1, 3, 2)
+    t_lo = np.where(crossing[:, :, 0].any(axis=1), 0.0, t_lo)
+    t_hi = np.where(crossing[:, :, 1].any(axis=1), length, t_hi)
+    return (
+        ea + t_lo[:, None] * e,
+        ea + t_hi[:, None] * e,
+        direction(lo_angle),
+        direction(hi_angle),
+    )
+
+
 def feature_generators(object_mesh, triangles, features, reference_point, torque_length):
     """Wrenches whose convex hull, up to a positive scale, holds the wrench of every fingertip
     centred in each triangle and touching one of its features, ``(f, 6 k, 6) float``.
@@ -372,11 +470,10 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
       linear in ``n``; ``v - x`` is a convex combination of the ``v - x_l``, so ``n`` is a
       combination of their directions ``n_l`` with weights summing to at least one: the three
       wrenches of ``(v, n_l)``;
-    - an edge from ``a`` along ``e``: the contact ``p`` is ``x``'s projection on the edge, whose
-      parameter lies between the corners' (clipped to the edge), and the normal is the direction
-      of ``P (a - x)``, ``P = I - e e^T``, a combination of the corners' directions ``n_l``
-      with weights summing to at least one; the torque is bilinear in ``(p, n)``: the six
-      wrenches of the edge's two extreme contacts with the three ``n_l``.
+    - an edge: the contact ``p`` is ``x``'s projection on the edge and the normal lies between
+      two extreme directions about it, both found on the part of the triangle that projects
+      inside the edge (:func:`_edge_extremes`); the torque is bilinear in ``(p, n)``: the four
+      wrenches of the two extreme contacts with the two extreme normals.
 
     A combination with weights summing to ``s >= 1`` reaches ``s`` times as far along a zone
     normal as their convex combination, so a zone test passed by every generator (at a positive
@@ -416,19 +513,14 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
         np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300
     )
     gen_p[at] = v[:, None, :]
-    # edges: (p_lo | p_hi, unit(P (a - x_l)))
+    # edges: (p_lo | p_hi, the two extreme directions of P (p - x) over the triangle's part
+    # whose projection falls on the edge)
     at = np.flatnonzero(kind == EDGE)
-    ea, eb = verts[a[at]], verts[b[at]]
-    length = np.linalg.norm(eb - ea, axis=-1)
-    e = (eb - ea) / np.maximum(length, 1e-300)[:, None]
-    rel = x[owner[at]] - ea[:, None, :]  # x_l - a
-    t = np.einsum("sld,sd->sl", rel, e)
-    perp = -(rel - t[..., None] * e[:, None, :])  # P (a - x_l)
-    gen_n[at, :3] = gen_n[at, 3:] = perp / np.maximum(
-        np.linalg.norm(perp, axis=-1, keepdims=True), 1e-300
-    )
-    gen_p[at, :3] = (ea + np.clip(t.min(axis=1), 0, length)[:, None] * e)[:, None, :]
-    gen_p[at, 3:] = (ea + np.clip(t.max(axis=1), 0, length)[:, None] * e)[:, None, :]
+    if at.size:
+        n_a, n_b = _lookup_edges(_edge_face_normals(object_mesh), a[at], b[at], len(verts))
+        p_lo, p_hi, u_lo, u_hi = _edge_extremes(verts[a[at]], verts[b[at]], x[owner[at]], n_a, n_b)
+        gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi, u_lo, u_hi], axis=1)
+        gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
     # padding slots (kind -1) repeat their face's first feature, which is always a real one
     at = np.flatnonzero(kind < 0)
     gen_n[at] = gen_n[owner[at] * k]
