@@ -151,9 +151,12 @@ class SimConfig:
     def patch_radius(self, torque_length: float) -> float:
         """Radius (m) around each contact within which the collision geometry is exact: the
         finger radius plus the largest motion a held object may make (its translation and
-        rotation thresholds), so that a finger never runs off the modelled surface while the
-        verdict can still be "held"."""
-        motion = self.max_translation + np.radians(self.max_rotation_deg)
+        rotation thresholds, times :data:`sim.trials.SETTLED_REACH` for a grasp deflected by the
+        load that comes to rest), so that a finger never runs off the modelled surface while
+        the verdict can still be "held"."""
+        from .trials import SETTLED_REACH
+
+        motion = SETTLED_REACH * (self.max_translation + np.radians(self.max_rotation_deg))
         return float(self.finger_radius + motion * torque_length)
 
     def to_dict(self) -> dict:

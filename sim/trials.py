@@ -3,8 +3,9 @@
 A trial ramps the grip up and lets it settle (the preloads balance exactly for a force-closure
 grasp), then applies one perturbation wrench at the object's centre of mass through
 ``xfrc_applied`` for ``hold_time``. The object is held when its centre of mass moves less than
-``max_translation * torque_length``, it turns less than ``max_rotation_deg``, and every finger
-keeps touching, through the hold, and the simulation stayed stable.
+``max_translation * torque_length``, it turns less than ``max_rotation_deg`` (or it comes to
+rest within twice those, deflected by the load: :data:`SETTLED_REACH`), every finger keeps
+touching through the hold, and the simulation stayed stable.
 
 A trial is *unstable* when MuJoCo met NaN, infinite or huge accelerations: it then resets the
 state to the model's, where the object sits at its start pose and would look held. A reset shows
@@ -33,6 +34,12 @@ from .scene import Scene
 # then settles until SETTLE_TIME, when the perturbation starts.
 RAMP_TIME = 0.02  # s
 SETTLE_TIME = 0.03  # s
+# A trial past the thresholds is still held when the object comes to rest within SETTLED_REACH
+# times them: over the hold's last fifth it moves by less than SETTLED_FRACTION of them. On the
+# knight (4.36 mm fingertips, alpha 0.5) ICR grasps that turned by 1.0-1.9 degrees, every finger
+# in contact, changed by 0.013-0.04 degrees there; escaping controls by 14-30 degrees.
+SETTLED_FRACTION = 0.1
+SETTLED_REACH = 2.0
 
 
 class FrictionalContactError(IcrError):
@@ -236,9 +243,17 @@ def run_trials(
     com_world = pos + _rotate(quat / np.linalg.norm(quat, axis=-1, keepdims=True), com)
     com0 = d0.qpos[0:3] + _rotate(d0.qpos[3:7], com)
     hold = slice(n_settle, nstep)
-    trans = np.linalg.norm(com_world[:, hold] - com0, axis=-1).max(axis=1)
-    rot = _quat_angle_deg(quat[:, hold], d0.qpos[3:7]).max(axis=1)
+    moved = np.linalg.norm(com_world[:, hold] - com0, axis=-1)  # (trials, hold steps)
+    turned = _quat_angle_deg(quat[:, hold], d0.qpos[3:7])
+    trans, rot = moved.max(axis=1), turned.max(axis=1)
     touching = (sensordata[:, hold, :] > 0).all(axis=(1, 2))
+    # come to rest: over the last fifth of the hold the object moves and turns by less than a
+    # tenth of the thresholds (a perturbation no grasp resists would turn it by about 3.2 times
+    # the threshold there, the hold being three times the time to pass it unresisted)
+    tail = max(1, moved.shape[1] // 5)
+    settled = (
+        np.ptp(moved[:, -tail:], axis=1) < SETTLED_FRACTION * config.max_translation * torque_length
+    ) & (np.ptp(turned[:, -tail:], axis=1) < SETTLED_FRACTION * config.max_rotation_deg)
 
     with recorded_mujoco_warnings():
         for k in np.flatnonzero(~unstable):  # frictionless in fact: the contacts at the end
@@ -250,12 +265,16 @@ def run_trials(
             f"a contact with dim={max_dim} appeared: the harness models frictionless contacts "
             "only (condim=1 on every contact pair)"
         )
-    held = (
-        (trans < config.max_translation * torque_length)
-        & (rot < config.max_rotation_deg)
-        & touching
-        & ~unstable
+    within = (trans < config.max_translation * torque_length) & (rot < config.max_rotation_deg)
+    # a grasp that deflects past the thresholds under the load, with every finger in contact,
+    # and comes to rest within SETTLED_REACH times them, is held too (the collision geometry
+    # is exact that far: SimConfig.patch_radius)
+    deflected = (
+        settled
+        & (trans < SETTLED_REACH * config.max_translation * torque_length)
+        & (rot < SETTLED_REACH * config.max_rotation_deg)
     )
+    held = (within | deflected) & touching & ~unstable
     results = [
         TrialResult(
             k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]), bool(unstable[k])

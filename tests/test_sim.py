@@ -89,6 +89,32 @@ def test_removing_a_finger_lets_the_object_escape():
         assert not any(t.held for t in trials)
 
 
+def test_a_grasp_deflected_past_the_thresholds_that_comes_to_rest_is_held():
+    """Loaded so that the force-closure cube turns past a tight rotation threshold, every trial
+    beyond it still comes to rest with every finger in contact and is held while it stays
+    within SETTLED_REACH times the thresholds; the same grasp judged with a threshold a
+    quarter as large (so beyond that reach) is not, and neither is a grasp without force
+    closure that keeps turning."""
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    q = icr.grasp_quality(surface.wrenches_at(points, faces))
+    magnitude = FAST.beta * q * FAST.grip_force
+    _, loose, _ = _trials(surface, points, normals, faces, FAST, magnitude)
+    worst = max(t.max_rotation_deg for t in loose)
+    assert worst > 0
+    # a threshold the deflection passes, but within reach of it
+    tight = dataclasses.replace(FAST, max_rotation_deg=0.75 * worst)
+    _, trials, _ = _trials(surface, points, normals, faces, tight, magnitude)
+    past = [t for t in trials if t.max_rotation_deg >= tight.max_rotation_deg]
+    assert past and all(t.held and t.contacts_kept for t in past)
+    tighter = dataclasses.replace(FAST, max_rotation_deg=worst / (2 * sim.trials.SETTLED_REACH))
+    _, trials, _ = _trials(surface, points, normals, faces, tighter, magnitude)
+    assert not all(t.held for t in trials)
+    dropped = _cube_grasp(surface, drop=0)
+    _, trials, _ = _trials(surface, *dropped, tight, magnitude)
+    assert not any(t.held for t in trials)
+
+
 def test_frictional_contact_is_refused():
     surface = _cube_surface()
     points, normals, faces = _cube_grasp(surface)
