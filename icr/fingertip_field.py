@@ -105,30 +105,24 @@ def feature_faces(object_mesh, points, faces) -> np.ndarray:
     around : (s, d) int
         Padded with -1.
     """
-    tris = np.asarray(object_mesh.faces)
+    return faces_around(object_mesh, features_of(object_mesh, points, faces))
+
+
+def faces_around(object_mesh, features) -> np.ndarray:
+    """Faces around each feature of a ``(s, 3)`` feature array (:func:`features_of`): a face
+    itself, the faces having both ends of an edge, every face around a vertex; ``(s, d) int``
+    padded with -1."""
     vf = np.asarray(object_mesh.vertex_faces)  # (v, d) padded with -1
-    faces = np.asarray(faces, dtype=np.int64)
-    bary = _barycentric(np.asarray(points, float), np.asarray(object_mesh.vertices)[tris[faces]])
-    small = bary < FEATURE_TOL
-    n_small = small.sum(axis=1)
-    d = vf.shape[1]
-    out = np.full((len(faces), d), -1, dtype=np.int64)
-    out[:, 0] = faces
-    # at a vertex: every face around it
-    at_vertex = np.flatnonzero(n_small >= 2)
-    if at_vertex.size:
-        corner = np.argmax(~small[at_vertex], axis=1)  # the one coordinate not small
-        out[at_vertex] = vf[tris[faces[at_vertex], corner]]
-    # on an edge: the faces that have both its ends
-    on_edge = np.flatnonzero(n_small == 1)
-    if on_edge.size:
-        opposite = np.argmax(small[on_edge], axis=1)
-        ends = tris[faces[on_edge]][
-            np.arange(on_edge.size)[:, None], (opposite[:, None] + [1, 2]) % 3
-        ]
-        fa, fb = vf[ends[:, 0]], vf[ends[:, 1]]
-        shared = (fa[:, :, None] == fb[:, None, :]).any(axis=2) & (fa >= 0)
-        out[on_edge] = np.where(shared, fa, -1)
+    kind, a, b = features[:, 0], features[:, 1], features[:, 2]
+    out = np.full((len(features), vf.shape[1]), -1, dtype=np.int64)
+    at = kind == FACE
+    out[at, 0] = a[at]
+    at = kind == VERTEX
+    out[at] = vf[a[at]]
+    at = np.flatnonzero(kind == EDGE)
+    fa, fb = vf[a[at]], vf[b[at]]
+    shared = (fa[:, :, None] == fb[:, None, :]).any(axis=2) & (fa >= 0)
+    out[at] = np.where(shared, fa, -1)
     return out
 
 
@@ -222,8 +216,10 @@ def contact_sets(
     queries = np.vstack([verts[unique].mean(axis=1), tri.mean(axis=1), inner_points])
     _, which, near = igl.point_mesh_squared_distance(queries, ov, of)
     m = len(unique)
-    around_vertex = feature_faces(object_mesh, vertex_contacts, vertex_contact_faces)
-    around_query = feature_faces(object_mesh, near, which)
+    feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
+    feat_query = features_of(object_mesh, near, which)
+    around_vertex = faces_around(object_mesh, feat_vertex)
+    around_query = faces_around(object_mesh, feat_query)
     nf = len(faces)
     per_face = np.concatenate(
         [
@@ -248,8 +244,6 @@ def contact_sets(
     cent = near[m : m + len(faces)]
     gap = cent - verts[faces].mean(axis=1)
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
-    feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
-    feat_query = features_of(object_mesh, near, which)
     features = _unique_rows(
         np.concatenate(
             [
@@ -305,10 +299,9 @@ _COPLANAR = 1 - 1e-12
 """Faces whose unit normals' dot product exceeds this lie in one plane."""
 
 
-def _flat_features(object_mesh):
-    """Inward normal of the flat patch around each vertex (NaN where its faces are not
-    coplanar or it lies on the mesh's border), ``(v, 3)``, and the inward normals of the edges
-    between coplanar faces as ``(sorted keys a * V + b, normals)``."""
+def _flat_vertex_normals(object_mesh):
+    """Inward normal of the flat patch around each vertex, ``(v, 3)``: NaN where its faces are
+    not coplanar or it lies on the mesh's border."""
     normals = -np.asarray(object_mesh.face_normals, dtype=float)
     vf = np.asarray(object_mesh.vertex_faces)  # (v, d) padded with -1
     around = normals[np.maximum(vf, 0)]  # (v, d, 3)
@@ -319,34 +312,14 @@ def _flat_features(object_mesh):
     border = edges[trimesh.grouping.group_rows(edges, require_count=1)]
     inner = np.ones(len(vf), dtype=bool)
     inner[border.ravel()] = False
-    flat_v = np.where((same.all(axis=1) & inner & (vf[:, 0] >= 0))[:, None], first, np.nan)
-    adj = np.asarray(object_mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
-    edges = np.sort(
-        np.asarray(object_mesh.face_adjacency_edges, dtype=np.int64).reshape(-1, 2), axis=1
-    )
-    coplanar = np.einsum("kx,kx->k", normals[adj[:, 0]], normals[adj[:, 1]]) > _COPLANAR
-    n_vertices = len(object_mesh.vertices)
-    keys = edges[coplanar, 0] * n_vertices + edges[coplanar, 1]
-    order = np.argsort(keys)
-    return flat_v, (keys[order], normals[adj[coplanar, 0]][order])
-
-
-def _edge_normals(flat_e, a, b, n_vertices):
-    """Inward normal of each edge ``(a, b)`` between coplanar faces, NaN for the others."""
-    keys, normals = flat_e
-    want = np.minimum(a, b) * n_vertices + np.maximum(a, b)
-    out = np.full((len(want), 3), np.nan)
-    if len(keys):
-        pos = np.clip(np.searchsorted(keys, want), 0, len(keys) - 1)
-        hit = keys[pos] == want
-        out[hit] = normals[pos[hit]]
-    return out
+    return np.where((same.all(axis=1) & inner & (vf[:, 0] >= 0))[:, None], first, np.nan)
 
 
 def _unique_rows(per_face: np.ndarray) -> np.ndarray:
     """Each face's distinct features, ``(f, k, 3)``, padded with rows of -1."""
     f = per_face.shape[0]
-    key = per_face[:, :, 0] * (1 << 42) + per_face[:, :, 1] * (1 << 21) + per_face[:, :, 2] + 1
+    base = int(per_face[:, :, 1:].max()) + 2  # indices and -1 as digits: no two rows collide
+    key = (per_face[:, :, 0] * base + per_face[:, :, 1]) * base + per_face[:, :, 2] + 1
     order = np.argsort(key, axis=1, kind="stable")
     key = np.take_along_axis(key, order, axis=1)
     rows = np.take_along_axis(per_face, order[:, :, None], axis=1)
@@ -386,7 +359,7 @@ def _lookup_edges(table, a, b, n_vertices):
     return n_a, n_b
 
 
-def _edge_extremes(ea, eb, corners, n_a=None, n_b=None):
+def _edge_extremes(ea, eb, corners, n_a, n_b):
     """For fingertips centred in each triangle ``corners`` (s, 3, 3) and touching the inside
     of the edge ``ea``-``eb`` (s, 3): the extreme contacts on the edge and the two extreme
     inward normals, ``(p_lo, p_hi, u_lo, u_hi)``, each ``(s, 3)``.
@@ -399,7 +372,7 @@ def _edge_extremes(ea, eb, corners, n_a=None, n_b=None):
     edge lies between theirs, so it is a combination of the two extreme directions with weights
     summing to at least one. The edge is the nearest feature only for centres in its wedge,
     whose normals lie between the inward normals ``n_a``, ``n_b`` of its two faces: the angles
-    are also kept within theirs (where given, and where the two ranges overlap).
+    are also kept within theirs (where it has two faces, and where the two ranges overlap).
     """
     length = np.linalg.norm(eb - ea, axis=-1)
     e = (eb - ea) / np.maximum(length, 1e-300)[:, None]
@@ -427,17 +400,13 @@ def _edge_extremes(ea, eb, corners, n_a=None, n_b=None):
     angle = np.arctan2(np.einsum("snd,sd->sn", perp, e2), np.einsum("snd,sd->sn", perp, e1))
     lo_angle = np.where(inside, angle, np.inf).min(axis=1)
     hi_angle = np.where(inside, angle, -np.inf).max(axis=1)
-    if n_a is not None:
-        face_angles = np.stack(
-            [
-                np.arctan2(np.einsum("sd,sd->s", n, e2), np.einsum("sd,sd->s", n, e1))
-                for n in (n_a, n_b)
-            ]
-        )
-        arc_lo, arc_hi = face_angles.min(axis=0), face_angles.max(axis=0)
-        lo, hi = np.maximum(lo_angle, arc_lo), np.minimum(hi_angle, arc_hi)
-        use = np.isfinite(arc_lo) & np.isfinite(arc_hi) & (lo <= hi) & (arc_hi - arc_lo < np.pi)
-        lo_angle, hi_angle = np.where(use, lo, lo_angle), np.where(use, hi, hi_angle)
+    face_angles = np.stack(
+        [np.arctan2(np.einsum("sd,sd->s", n, e2), np.einsum("sd,sd->s", n, e1)) for n in (n_a, n_b)]
+    )
+    arc_lo, arc_hi = face_angles.min(axis=0), face_angles.max(axis=0)
+    lo, hi = np.maximum(lo_angle, arc_lo), np.minimum(hi_angle, arc_hi)
+    use = np.isfinite(arc_lo) & np.isfinite(arc_hi) & (lo <= hi) & (arc_hi - arc_lo < np.pi)
+    lo_angle, hi_angle = np.where(use, lo, lo_angle), np.where(use, hi, hi_angle)
 
     def direction(theta):
         return np.cos(theta)[:, None] * e1 + np.sin(theta)[:, None] * e2
@@ -490,14 +459,15 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     # a vertex or edge inside a flat patch (the pieces of a refined face) is touched only along
     # the patch's normal: the nearest point of x is that vertex or edge only when x - p is
     # normal to the patch; the directions to the corners would be a needlessly wide cone
-    flat_v, flat_e = _flat_features(object_mesh)
     face_normal = np.full((len(kind), 3), np.nan)
     at = np.flatnonzero(kind == FACE)
     face_normal[at] = normals[a[at]]
     at = np.flatnonzero(kind == VERTEX)
-    face_normal[at] = flat_v[a[at]]
-    at = np.flatnonzero(kind == EDGE)
-    face_normal[at] = _edge_normals(flat_e, a[at], b[at], len(verts))
+    face_normal[at] = _flat_vertex_normals(object_mesh)[a[at]]
+    edges = np.flatnonzero(kind == EDGE)
+    n_a, n_b = _lookup_edges(_edge_face_normals(object_mesh), a[edges], b[edges], len(verts))
+    coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
+    face_normal[edges[coplanar]] = n_a[coplanar]
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
     gen_n = np.empty((len(kind), 6, 3))
     gen_p = np.empty((len(kind), 6, 3))
@@ -515,10 +485,11 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     gen_p[at] = v[:, None, :]
     # edges: (p_lo | p_hi, the two extreme directions of P (p - x) over the triangle's part
     # whose projection falls on the edge)
-    at = np.flatnonzero(kind == EDGE)
+    at = edges[~coplanar]
     if at.size:
-        n_a, n_b = _lookup_edges(_edge_face_normals(object_mesh), a[at], b[at], len(verts))
-        p_lo, p_hi, u_lo, u_hi = _edge_extremes(verts[a[at]], verts[b[at]], x[owner[at]], n_a, n_b)
+        p_lo, p_hi, u_lo, u_hi = _edge_extremes(
+            verts[a[at]], verts[b[at]], x[owner[at]], n_a[~coplanar], n_b[~coplanar]
+        )
         gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi, u_lo, u_hi], axis=1)
         gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
     # padding slots (kind -1) repeat their face's first feature, which is always a real one

@@ -128,7 +128,7 @@ def grow_zone_regions(
                 if membership == "centroid":
                     reach = (surface.wrenches[near] @ normals.T).min(axis=1)
                 else:
-                    reach = (surface.generators(near) @ normals.T).min(axis=(1, 2))
+                    reach = face_reach_of(surface, near, normals).min(axis=1)
                 near = near[reach >= min_quality]
             frontier = near
             rings.append(frontier)

@@ -154,19 +154,6 @@ class ContactSurface:
         g = self.generators(faces).reshape(-1, 6)
         return np.vstack([g.T, np.ones(len(g))])
 
-    def least_reach(self, normals) -> np.ndarray:
-        """Smallest ``a . w`` over each face's generators for each zone normal ``a``,
-        ``(n, f) float``: every contact of the face reaches at least that far."""
-        normals = np.asarray(normals, dtype=float)
-        if self.contact_generators is not None:
-            return (self.contact_generators @ normals.T).min(axis=1)
-        if self.touched is None:
-            return (self.vertex_wrenches @ normals.T).min(axis=1)
-        per_object = (self.base.vertex_wrenches @ normals.T).min(axis=1)  # (m, f)
-        t = self.touched
-        reach = np.where((t >= 0)[:, :, None], per_object[np.maximum(t, 0)], np.inf)
-        return reach.min(axis=1)
-
     def contact_normals(self, faces) -> list[np.ndarray]:
         """The contact normals each face's analysis allowed, for comparing physics' contact
         normals with it: those of its generators on a fingertip surface built here (every
@@ -361,7 +348,7 @@ class ContactSurface:
         is a cylinder of radius ``r``), so a face's normal is not the contact normal: each face
         instead carries the object faces a fingertip centred on it touches (``touched``), and
         its contact wrenches lie in the hull of their corner wrenches
-        (:mod:`icr.fingertip_field`); Algorithm 3's face test uses those (:meth:`least_reach`).
+        (:mod:`icr.fingertip_field`); Algorithm 3's face test uses those (:meth:`generators`).
         The centroid wrench (Algorithms 1 and 2) is the exact one of the centroid's contact.
 
         Raises

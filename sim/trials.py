@@ -37,7 +37,7 @@ SETTLE_TIME = 0.03  # s
 # A trial past the thresholds is still held when the object comes to rest within SETTLED_REACH
 # times them: over the hold's last fifth it moves by less than SETTLED_FRACTION of them. On the
 # knight (4.36 mm fingertips, alpha 0.5) ICR grasps that turned by 1.0-1.9 degrees, every finger
-# in contact, changed by 0.013-0.04 degrees there; escaping controls by 14-30 degrees.
+# in contact, changed by 0.013-0.023 degrees there (4 grasps); escaping controls by 14-31 (3).
 SETTLED_FRACTION = 0.1
 SETTLED_REACH = 2.0
 

@@ -152,7 +152,18 @@ def test_flat_features_are_interior_to_a_flat_patch():
     """A vertex counts as flat (touched only along the patch's normal) when every face around
     it lies in one plane and it is not on the border of an open mesh, from beyond which it is
     touched along any direction; an edge when its two faces are coplanar."""
-    from icr.fingertip_field import _flat_features
+    from icr.fingertip_field import (
+        _COPLANAR,
+        _edge_face_normals,
+        _flat_vertex_normals,
+        _lookup_edges,
+    )
+
+    def coplanar_edges(mesh, edges):
+        n_a, n_b = _lookup_edges(
+            _edge_face_normals(mesh), edges[:, 0], edges[:, 1], len(mesh.vertices)
+        )
+        return np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR, n_a
 
     grid = np.stack(np.meshgrid(np.arange(4.0), np.arange(4.0), indexing="ij"), -1).reshape(-1, 2)
     verts = np.column_stack([grid, np.zeros(len(grid))]) * 0.01
@@ -162,12 +173,23 @@ def test_flat_features_are_interior_to_a_flat_patch():
             a, b, c, d = 4 * i + j, 4 * i + j + 1, 4 * (i + 1) + j, 4 * (i + 1) + j + 1
             faces += [(a, c, b), (b, c, d)]
     sheet = trimesh.Trimesh(verts, faces, process=False)
-    flat_v, (keys, normals) = _flat_features(sheet)
-    np.testing.assert_allclose(np.abs(normals[:, 2]), 1.0)
+    flat_v = _flat_vertex_normals(sheet)
     interior = {5, 6, 9, 10}
     assert {int(v) for v in np.flatnonzero(np.isfinite(flat_v[:, 0]))} == interior
     np.testing.assert_allclose(np.abs(flat_v[sorted(interior), 2]), 1.0)
-    assert len(keys) == len(sheet.face_adjacency)  # every inner edge lies in the plane
+    edges = np.asarray(sheet.edges_unique)
+    flat, normals = coplanar_edges(sheet, edges)
+    inner = np.isin(
+        edges[:, 0] * 16 + edges[:, 1],
+        np.sort(sheet.face_adjacency_edges, axis=1) @ np.array([16, 1]),
+    )
+    assert np.array_equal(
+        flat, inner
+    )  # every inner edge lies in the plane; border ones have one face
+    np.testing.assert_allclose(np.abs(normals[flat, 2]), 1.0)
     cube = trimesh.creation.box(extents=(0.02, 0.02, 0.02)).subdivide()
-    flat_v, (keys, _) = _flat_features(cube)
+    flat_v = _flat_vertex_normals(cube)
+    assert (
+        coplanar_edges(cube, np.asarray(cube.edges_unique))[0].sum() == 48
+    )  # the sides' inner edges
     assert np.isfinite(flat_v[:, 0]).sum() == 6  # the centres of the sides, not edges or corners
