@@ -135,6 +135,20 @@ _INNER = (
 )
 
 
+def _unique_per_row(rows: np.ndarray) -> np.ndarray:
+    """Each row's distinct non-negative entries, ascending, padded with -1 to the widest."""
+    big = np.iinfo(np.int64).max
+    out = np.sort(np.where(rows < 0, big, rows), axis=1)
+    dup = np.zeros_like(out, dtype=bool)
+    dup[:, 1:] = out[:, 1:] == out[:, :-1]
+    out[dup] = big
+    out = np.sort(out, axis=1)
+    width = int((out < big).sum(axis=1).max()) if len(out) else 0
+    out = out[:, :width]
+    out[out == big] = -1
+    return out
+
+
 def _coplanar_ring(object_mesh, touched) -> np.ndarray:
     """Each row with the object faces that share a vertex with one of its faces and lie in that
     face's plane (the pieces of one face of a refined mesh: no other normal, so no wider cone),
@@ -142,22 +156,11 @@ def _coplanar_ring(object_mesh, touched) -> np.ndarray:
     tris = np.asarray(object_mesh.faces)
     vf = np.asarray(object_mesh.vertex_faces)
     normals = np.asarray(object_mesh.face_normals)
-    rows = []
-    width = 0
-    for t in touched:
-        t = t[t >= 0]
-        cand = vf[tris[t]]  # (k, 3, d) faces around each touched face's corners
-        n = normals[np.maximum(cand, 0)]  # (k, 3, d, 3)
-        same = np.einsum("kvdx,kx->kvd", n, normals[t]) > 1 - 1e-12
-        cand = np.where(same & (cand >= 0), cand, -1)
-        ring = np.unique(np.concatenate([t, cand.ravel()]))
-        ring = ring[ring >= 0]
-        rows.append(ring)
-        width = max(width, len(ring))
-    out = np.full((len(touched), width), -1, dtype=np.int64)
-    for k, ring in enumerate(rows):
-        out[k, : len(ring)] = ring
-    return out
+    t = np.asarray(touched, dtype=np.int64)
+    cand = vf[tris[np.maximum(t, 0)]]  # (f, k, 3, d) faces around each touched face's corners
+    same = np.einsum("fkvdx,fkx->fkvd", normals[np.maximum(cand, 0)], normals[np.maximum(t, 0)])
+    cand = np.where((same > 1 - 1e-12) & (cand >= 0) & (t >= 0)[:, :, None, None], cand, -1)
+    return _unique_per_row(np.concatenate([t, cand.reshape(len(t), -1)], axis=1))
 
 
 def contact_sets(
@@ -230,15 +233,7 @@ def contact_sets(
         ],
         axis=1,
     )
-    # unique per row, -1 last
-    per_face = np.sort(np.where(per_face < 0, np.iinfo(np.int64).max, per_face), axis=1)
-    dup = np.zeros_like(per_face, dtype=bool)
-    dup[:, 1:] = per_face[:, 1:] == per_face[:, :-1]
-    per_face[dup] = np.iinfo(np.int64).max
-    per_face = np.sort(per_face, axis=1)
-    width = int((per_face < np.iinfo(np.int64).max).sum(axis=1).max())
-    touched = per_face[:, :width]
-    touched[touched == np.iinfo(np.int64).max] = -1
+    touched = _unique_per_row(per_face)
     if coplanar:
         touched = _coplanar_ring(object_mesh, touched)
     cent = near[m : m + len(faces)]

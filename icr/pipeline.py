@@ -185,7 +185,14 @@ def run_pipeline(
         # Algorithm 2's grasp, and keep the widest (so never narrower than Algorithm 2's)
         ranked = () if widening is None else widening.ranked
         cert, reference = certify_best(
-            surface, opt.grasp, ranked, regions.min_quality, refine_levels, alpha, tolerances
+            surface,
+            opt.grasp,
+            ranked,
+            regions.min_quality,
+            refine_levels,
+            alpha,
+            tolerances,
+            keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
         )
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)

@@ -402,16 +402,25 @@ class ContactSurface:
         spread = np.linalg.norm(surface.generators(every) - wrenches[:, None], axis=2).max(axis=1)
         return replace(surface, seedable=spread <= MAX_CONTACT_SPREAD)
 
-    def subdivided(self, faces, levels: int = 2):
-        """This surface with the given faces split into four, ``levels`` times over.
+    def subdivided(self, faces, levels: int = 2, *, keep=None):
+        """This surface with the given faces split into four, ``levels`` times over, without
+        T-junctions (:func:`icr.refinement.split_conforming`).
 
         Every child is coplanar with its face and inherits its normal, so the wrenches of every
-        point are unchanged (on a fingertip surface the object faces each child touches are
-        sampled again, on the whole child), and the midpoint split keeps each face's centroid
-        as the centroid of its central child. Inside the split set faces still share edges;
-        along its border the children meet their unsplit neighbours in T-junctions, across
-        which regions do not grow (the border then counts as a region boundary, which only
-        understates tolerances). Regions use it to follow the zones' boundaries inside faces.
+        point are unchanged (on a fingertip surface the object faces each new face touches are
+        sampled again, on the whole new face), and the medial split keeps each face's centroid
+        as the centroid of its central child. The split faces' children are split again at
+        each level; a neighbour left with one split edge is bisected (green), with two or three
+        it is split too, so faces share whole edges everywhere and regions grow from split to
+        unsplit faces. Regions use it to follow the zones' boundaries inside faces.
+
+        Parameters
+        ----------
+        faces : (k,) int
+        levels : int in [0, 6]
+        keep : (m,) int, optional
+            Faces whose centroid must stay a face's centroid (a grasp's): split into four
+            rather than bisected.
 
         Returns
         -------
@@ -420,46 +429,44 @@ class ContactSurface:
             The face of this surface each new face lies in.
         central : (n,) int
             The new face whose centroid is that of each old face (the face itself, at its
-            new index, where it was not split).
+            new index, where it was not split); -1 where a bisection moved it off every face's.
         """
-        from trimesh.remesh import subdivide
+        from .refinement import split_conforming
 
         check_range("levels", levels, low=0, high=6)
         verts = np.asarray(self.mesh.vertices)
         tris = np.asarray(self.mesh.faces)
-        parent = np.arange(len(tris))
-        split = np.zeros(len(tris), dtype=bool)
+        n = len(tris)
+        parent = np.arange(n)
+        central = np.arange(n)
+        fresh = np.zeros(n, dtype=bool)  # faces that are not this surface's own
+        split = np.zeros(n, dtype=bool)
         split[np.asarray(faces, dtype=np.int64)] = True
+        keeping = np.zeros(n, dtype=bool)
+        if keep is not None:
+            keeping[np.asarray(keep, dtype=np.int64)] = True
         for _ in range(int(levels)):
-            sel = np.flatnonzero(split)
-            if sel.size == 0:
+            if not split.any():
                 break
-            verts, new_tris, index = subdivide(verts, tris, face_index=sel, return_index=True)
-            kept = np.flatnonzero(~split)
-            new_parent = np.empty(len(new_tris), dtype=np.int64)
-            new_split = np.zeros(len(new_tris), dtype=bool)
-            new_parent[: len(kept)] = parent[kept]
-            for old, children in index.items():
-                new_parent[children] = parent[int(old)]
-                new_split[children] = True
-            tris, parent, split = new_tris, new_parent, new_split
+            verts, new_tris, up, middle, red = split_conforming(verts, tris, split, keeping)
+            fresh = fresh[up] | (np.bincount(up, minlength=len(tris))[up] > 1)
+            parent = parent[up]
+            central = np.where(central >= 0, middle[np.maximum(central, 0)], -1)
+            split = red[up]  # the children of a split face are split again
+            held = middle[keeping]  # a kept face's central child keeps its centroid
+            keeping = np.zeros(len(new_tris), dtype=bool)
+            keeping[held] = True
+            tris = new_tris
         mesh = trimesh.Trimesh(verts, tris, process=False)
-        centres = np.asarray(mesh.triangles_center)
-        central = np.full(self.n_faces, -1, dtype=np.int64)
-        # the child whose centroid is its face's centroid
-        gap = np.linalg.norm(centres - self.points[parent], axis=1)
-        order = np.lexsort((gap, parent))
-        first = np.r_[True, parent[order][1:] != parent[order][:-1]]
-        central[parent[order][first]] = order[first]
 
         def inherit(values):
             return None if values is None else np.asarray(values)[parent]
 
         touched = wrenches = generators = None
-        if self.touched is not None:  # what the children touch, sampled again
+        if self.touched is not None:  # what the new faces touch, sampled again
             from .fingertip_field import contact_sets
 
-            children = np.flatnonzero(split)
+            children = np.flatnonzero(fresh)
             sets = contact_sets(
                 self.base.mesh,
                 mesh.vertices,
@@ -469,7 +476,7 @@ class ContactSurface:
             )
             if self.contact_generators is not None:
                 generators = _padded_rows(
-                    self.contact_generators[parent], sets.generators, children
+                    self.contact_generators, parent, sets.generators, children
                 )
             width = max(self.touched.shape[1], sets.touched.shape[1])
             touched = np.full((len(tris), width), -1, dtype=np.int64)
@@ -568,17 +575,20 @@ def _analysed(
     )
 
 
-def _padded_rows(inherited, new, rows):
-    """``inherited`` ``(n, g, 6)`` with ``rows`` replaced by ``new`` ``(len(rows), h, 6)``, both
-    padded to the wider by repeating each row's first generator (the same hull)."""
-    width = max(inherited.shape[1], new.shape[1])
-
-    def pad(a):
-        extra = np.repeat(a[:, :1], width - a.shape[1], axis=1)
-        return np.concatenate([a, extra], axis=1)
-
-    out = pad(inherited)
-    out[rows] = pad(new)
+def _padded_rows(inherited, parent, new, rows):
+    """``inherited[parent]`` ``(n, g, 6)`` with ``rows`` replaced by ``new`` ``(len(rows), h, 6)``,
+    both padded to the wider by repeating each row's first generator (the same hull); one
+    allocation (the arrays are tens of megabytes on a refined fingertip surface)."""
+    g, h = inherited.shape[1], new.shape[1]
+    width = max(g, h)
+    out = np.empty((len(parent), width, inherited.shape[2]), dtype=inherited.dtype)
+    if width == g:
+        np.take(inherited, parent, axis=0, out=out)
+    else:
+        out[:, :g] = inherited[parent]
+        out[:, g:] = out[:, :1]
+    out[rows, :h] = new
+    out[rows, h:] = new[:, :1]
     return out
 
 

@@ -51,6 +51,7 @@ _MAX_SWAPS = 100  # improvements allowed to the linearised search
 _SWAP_POOL = 4096  # random candidates it scores per improvement (a full scan costs 7x more
 # on a 26k-face fingertip surface and found no better grasp on the box, knight and mug)
 _CERTIFIED = 3  # best grasps of the search measured exactly at the end
+BOUNDARY_LEVELS = 3  # further splits of the faces just outside certified regions
 
 
 @dataclass(frozen=True)
@@ -426,10 +427,11 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 2, seed=0, levels: i
         check_range("alpha", alpha, low=0, low_open=True, high=1)
         t0 = time.perf_counter()
         q_r = float(alpha) * q
-        plain = certify_regions(surface, grasp, q_r, levels=levels).aims.min_radius
         wide = widen_regions(surface, starts, q_r, rng=gen)
-        best, _ = certify_best(surface, grasp, wide.ranked, q_r, levels, alpha, DEFAULT_TOLERANCES)
-        widest = best.aims.min_radius
+        best, ref = certify_best(
+            surface, grasp, wide.ranked, q_r, levels, alpha, DEFAULT_TOLERANCES
+        )
+        plain, widest = ref.aims.min_radius, best.aims.min_radius
         rows.append(
             {
                 "alpha": float(alpha),
@@ -453,7 +455,10 @@ class Certified:
     central: np.ndarray
 
     def moved(self, grasp: Grasp) -> Grasp:
-        """Another grasp of the coarse surface on the refined one (the same points)."""
+        """Another grasp of the coarse surface on the refined one (the same points): its faces
+        must have been kept whole-centred (``keep``)."""
+        if (self.central[np.asarray(grasp.faces)] < 0).any():
+            raise ValueError("a face of the grasp was bisected: pass its faces as keep")
         return Grasp(
             tuple(int(self.central[f]) for f in grasp.faces), grasp.quality, grasp.face_quality
         )
@@ -466,6 +471,8 @@ def certify_regions(
     *,
     levels: int = 2,
     rings: int = 2,
+    boundary_levels: int = BOUNDARY_LEVELS,
+    keep=(),
     alpha: float = float("nan"),
     tolerances: Tolerances = DEFAULT_TOLERANCES,
 ) -> Certified:
@@ -493,7 +500,8 @@ def certify_regions(
         step = surface.neighbours + identity(surface.n_faces, dtype=np.int8, format="csr")
         for _ in range(rings):
             band = (step @ band.astype(np.int8)) > 0
-        fine, _, central = surface.subdivided(np.flatnonzero(band), levels)
+        held = np.concatenate([np.asarray(grasp.faces), np.asarray(keep, dtype=np.int64)])
+        fine, _, central = surface.subdivided(np.flatnonzero(band), levels, keep=held)
     faces = tuple(int(central[f]) for f in grasp.faces)
     g = Grasp(faces, grasp.quality, grasp.face_quality)
     regions = compute_regions(
@@ -502,30 +510,102 @@ def certify_regions(
     regions = Regions(
         regions.faces, regions.min_quality, alpha, "face", regions.zone_normals, regions.seconds
     )
+    cert = Certified(fine, g, regions, aim_points(fine, regions.faces), central)
+    if levels > 0 and boundary_levels > 0:
+        cert = refine_boundary(cert, boundary_levels, keep=keep, tolerances=tolerances)
+    return cert
+
+
+def refine_boundary(
+    cert: Certified, levels: int = BOUNDARY_LEVELS, *, keep=(), tolerances=DEFAULT_TOLERANCES
+) -> Certified:
+    """Certified regions grown further: ``levels`` times, the faces just outside the regions
+    are split once more (conforming, :meth:`ContactSurface.subdivided`) and the regions grown
+    again with the same zones (the grasp's faces keep their centroids, so the hull is the same).
+
+    A face cut by a zone's boundary fails whole; its children on the zone's side pass, and
+    where a face failed only because its contact normals spread too far (a fingertip rolling
+    over a vertex of a scan turns its normal by ``h / r`` across a face of size ``h``), so may
+    the next ring's. On the YCB mug (8 mm fingertips, alpha 0.5) 0, 2, 4 and 6 levels gave
+    0.97, 1.51, 1.68 and 1.71 mm. ``keep``: faces of the coarse surface whose centroid must
+    stay a face's centroid (:attr:`Certified.central` maps them)."""
+    from .regions import compute_regions
+
+    fine, g, regions, central = cert.surface, cert.grasp, cert.regions, cert.central
+    held_coarse = np.asarray(keep, dtype=np.int64)
+    grown = False
+    for _ in range(int(levels)):
+        inside = np.zeros(fine.n_faces, dtype=bool)
+        inside[np.concatenate([np.asarray(r, dtype=np.int64) for r in regions.faces])] = True
+        ring = np.flatnonzero(((fine.neighbours @ inside.astype(np.int8)) > 0) & ~inside)
+        if ring.size == 0:
+            break
+        held = np.concatenate([np.asarray(g.faces, dtype=np.int64), central[held_coarse]])
+        fine, _, step = fine.subdivided(ring, 1, keep=held[held >= 0])
+        central = np.where(central >= 0, step[np.maximum(central, 0)], -1)
+        g = Grasp(tuple(int(step[f]) for f in g.faces), g.quality, g.face_quality)
+        grown = compute_regions(
+            fine,
+            g,
+            coverage="face",
+            min_quality=regions.min_quality,
+            alpha=1.0,
+            tolerances=tolerances,
+        )
+        regions = Regions(
+            grown.faces,
+            grown.min_quality,
+            cert.regions.alpha,
+            "face",
+            grown.zone_normals,
+            regions.seconds + grown.seconds,
+        )
+    if grown is False:
+        return cert
     return Certified(fine, g, regions, aim_points(fine, regions.faces), central)
 
 
-def certify_best(surface, reference: Grasp, others, min_quality, levels, alpha, tolerances):
-    """:func:`certify_regions` of ``reference`` and of each of ``others``: ``(widest,
-    reference's)``.
+def certify_best(
+    surface,
+    reference: Grasp,
+    others,
+    min_quality,
+    levels,
+    alpha,
+    tolerances,
+    *,
+    boundary_levels: int = BOUNDARY_LEVELS,
+    keep=(),
+):
+    """:func:`certify_regions` of ``reference`` and of each of ``others``, then
+    :func:`refine_boundary` of the widest and of ``reference``'s: ``(widest, reference's)``.
+    ``keep``: further faces whose centroids must stay faces' centroids (:meth:`Certified.moved`).
 
     ``reference`` (Algorithm 2's grasp) must certify: a :class:`RegionError` from it is
     raised; the others are skipped when their faces do not keep ``min_quality`` once split.
     """
     from .errors import RegionError
 
-    best = first = certify_regions(
-        surface, reference, min_quality, levels=levels, alpha=float(alpha), tolerances=tolerances
-    )
+    plain = {"levels": levels, "boundary_levels": 0, "keep": keep, "alpha": float(alpha)}
+    best = first = certify_regions(surface, reference, min_quality, tolerances=tolerances, **plain)
     for g in others:
         if g.faces == reference.faces:
             continue
         try:
-            c = certify_regions(
-                surface, g, min_quality, levels=levels, alpha=float(alpha), tolerances=tolerances
-            )
+            c = certify_regions(surface, g, min_quality, tolerances=tolerances, **plain)
         except RegionError:
             continue
         if c.aims.min_radius > best.aims.min_radius:
             best = c
-    return best, first
+    if levels == 0 or boundary_levels == 0:
+        return best, first
+    # the boundary splits cost more than the rest of the certification: only for the widest
+    # and for the reference (whose tolerance the result compares the widest with)
+    refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
+    if best is not first:
+        best = refine_boundary(best, boundary_levels, keep=keep, tolerances=tolerances)
+        if refined.aims.min_radius > best.aims.min_radius:
+            best = refined
+    else:
+        best = refined
+    return best, refined

@@ -70,10 +70,18 @@ def test_aim_points_lie_in_their_regions(box_runs):
 
 def test_split_faces_keep_their_wrenches(box_surface):
     faces = np.arange(0, box_surface.n_faces, 7)
-    fine, parent, central = box_surface.subdivided(faces, levels=2)
-    assert fine.n_faces == box_surface.n_faces + 15 * len(faces)
-    # the central child has its face's centroid, normal and so wrench
-    np.testing.assert_allclose(fine.wrenches[central], box_surface.wrenches, atol=1e-15)
+    keep = faces[:5] + 1  # neighbours that would be bisected, kept whole-centred instead
+    fine, parent, central = box_surface.subdivided(faces, levels=2, keep=keep)
+    assert (np.bincount(parent, minlength=box_surface.n_faces)[faces] == 16).all()
+    # no T-junctions: every edge has two faces, so regions cross from split to unsplit faces
+    assert fine.mesh.is_watertight == box_surface.mesh.is_watertight
+    assert len(fine.mesh.faces) - len(fine.mesh.edges_unique) + len(fine.mesh.vertices) == (
+        box_surface.mesh.euler_number
+    )
+    # the central child has its face's centroid, normal and so wrench; a bisected face has none
+    at = central >= 0
+    assert at[faces].all() and at[keep].all() and not at.all()
+    np.testing.assert_allclose(fine.wrenches[central[at]], box_surface.wrenches[at], atol=1e-15)
     # every child lies in its face's plane, with its normal
     np.testing.assert_array_equal(fine.normals, box_surface.normals[parent])
     d = np.einsum(
