@@ -51,7 +51,8 @@ _MAX_SWAPS = 100  # improvements allowed to the linearised search
 _SWAP_POOL = 4096  # random candidates it scores per improvement (a full scan costs 7x more
 # on a 26k-face fingertip surface and found no better grasp on the box, knight and mug)
 _CERTIFIED = 3  # best grasps of the search measured exactly at the end
-BOUNDARY_LEVELS = 3  # further splits of the faces just outside certified regions
+BOUNDARY_LEVELS = 3  # further splits of the faces just outside certified regions, at most
+_LEVEL_GAIN = 0.01  # ... while each raises the smallest tolerance by more than this fraction
 
 
 @dataclass(frozen=True)
@@ -527,17 +528,29 @@ def refine_boundary(
     where a face failed only because its contact normals spread too far (a fingertip rolling
     over a vertex of a scan turns its normal by ``h / r`` across a face of size ``h``), so may
     the next ring's. On the YCB mug (8 mm fingertips, alpha 0.5) 0, 2, 4 and 6 levels gave
-    0.97, 1.51, 1.68 and 1.71 mm. ``keep``: faces of the coarse surface whose centroid must
+    0.97, 1.51, 1.68 and 1.71 mm. The splits stop once one raises the smallest tolerance by
+    less than 1 % (on the box's flat faces, with point contacts, the first gives 7.13 -> 7.50 mm
+    and the next ones nothing but faces). ``keep``: faces of the coarse surface whose centroid must
     stay a face's centroid (:attr:`Certified.central` maps them)."""
     from .regions import compute_regions
 
-    fine, g, regions, central = cert.surface, cert.grasp, cert.regions, cert.central
     held_coarse = np.asarray(keep, dtype=np.int64)
-    grown = False
     for _ in range(int(levels)):
+        fine, g, regions, central = cert.surface, cert.grasp, cert.regions, cert.central
         inside = np.zeros(fine.n_faces, dtype=bool)
         inside[np.concatenate([np.asarray(r, dtype=np.int64) for r in regions.faces])] = True
-        ring = np.flatnonzero(((fine.neighbours @ inside.astype(np.int8)) > 0) & ~inside)
+        rings = []
+        for region, normals in zip(regions.faces, regions.zone_normals, strict=True):
+            here = np.zeros(fine.n_faces, dtype=bool)
+            here[np.asarray(region, dtype=np.int64)] = True
+            ring = np.flatnonzero(((fine.neighbours @ here.astype(np.int8)) > 0) & ~inside)
+            # only faces with a contact in the zone (a generator, or the centroid's) can have
+            # children that pass; the others are left whole
+            gen = fine.generators(ring) @ normals.T  # (k, g, m)
+            some = (gen >= regions.min_quality).all(axis=2).any(axis=1)
+            some |= (fine.wrenches[ring] @ normals.T >= regions.min_quality).all(axis=1)
+            rings.append(ring[some & fine.valid[ring]])
+        ring = np.unique(np.concatenate(rings))
         if ring.size == 0:
             break
         held = np.concatenate([np.asarray(g.faces, dtype=np.int64), central[held_coarse]])
@@ -560,9 +573,11 @@ def refine_boundary(
             grown.zone_normals,
             regions.seconds + grown.seconds,
         )
-    if grown is False:
-        return cert
-    return Certified(fine, g, regions, aim_points(fine, regions.faces), central)
+        finer = Certified(fine, g, regions, aim_points(fine, regions.faces), central)
+        if not finer.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN):
+            break  # the smallest tolerance no longer grows: keep the smaller surface
+        cert = finer
+    return cert
 
 
 def certify_best(
@@ -586,6 +601,8 @@ def certify_best(
     """
     from .errors import RegionError
 
+    # every certified surface keeps the reference's centroids too (it is recorded beside)
+    keep = np.concatenate([np.asarray(keep, dtype=np.int64), np.asarray(reference.faces)])
     plain = {"levels": levels, "boundary_levels": 0, "keep": keep, "alpha": float(alpha)}
     best = first = certify_regions(surface, reference, min_quality, tolerances=tolerances, **plain)
     for g in others:
