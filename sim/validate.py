@@ -258,7 +258,8 @@ def _test_on_ray(grasps, job, progress):
 
 def _reachable(result, surface, proximity, config):
     """Faces a fingertip can reach: from the result when it was filtered for the same finger
-    radius with face tests (``icr run``), else computed with coal."""
+    radius with face tests (``icr run``), else computed with coal (on a refined mesh, for the
+    input faces the pieces lie in: the same sampled test, at the input face's points)."""
     cf = result.contact_filter or {}
     if (
         cf.get("faces") is not None
@@ -268,6 +269,14 @@ def _reachable(result, surface, proximity, config):
         mask = np.zeros(surface.n_faces, dtype=bool)
         mask[np.asarray(cf["faces"], dtype=np.int64)] = True
         return mask
+    if surface.kind == "refined" and surface.source_faces is not None:
+        # a refined face lies inside its input face: test the input mesh's faces (on the box's
+        # certified surface, 3,422 instead of 56,458) and give each piece its face's answer
+        base = surface.base
+        while base.base is not None:
+            base = base.base
+        inner = reachable_faces(proximity, base, config.finger_radius, coverage="face")
+        return inner[surface.source_faces] & surface.valid
     return reachable_faces(proximity, surface, config.finger_radius, coverage="face")
 
 
