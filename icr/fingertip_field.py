@@ -34,6 +34,7 @@ random points of random faces, that the feature touched lies among the faces rec
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,18 +150,34 @@ def _unique_per_row(rows: np.ndarray) -> np.ndarray:
     return out
 
 
+_COPLANAR_NEIGHBOURS = weakref.WeakKeyDictionary()
+
+
+def _coplanar_neighbours(object_mesh) -> np.ndarray:
+    """For each object face, the faces sharing a vertex with it in its plane (itself first),
+    ``(n, w) int`` padded with -1; computed once per mesh."""
+    found = _COPLANAR_NEIGHBOURS.get(object_mesh)
+    if found is None:
+        tris = np.asarray(object_mesh.faces)
+        vf = np.asarray(object_mesh.vertex_faces)
+        normals = np.asarray(object_mesh.face_normals)
+        cand = vf[tris].reshape(len(tris), -1)  # (n, 3 d) faces around each face's corners
+        same = np.einsum("ncx,nx->nc", normals[np.maximum(cand, 0)], normals) > 1 - 1e-12
+        cand = np.where(same & (cand >= 0), cand, -1)
+        own = np.arange(len(tris))[:, None]
+        found = _unique_per_row(np.concatenate([own, np.where(cand == own, -1, cand)], axis=1))
+        _COPLANAR_NEIGHBOURS[object_mesh] = found
+    return found
+
+
 def _coplanar_ring(object_mesh, touched) -> np.ndarray:
     """Each row with the object faces that share a vertex with one of its faces and lie in that
     face's plane (the pieces of one face of a refined mesh: no other normal, so no wider cone),
     padded with -1."""
-    tris = np.asarray(object_mesh.faces)
-    vf = np.asarray(object_mesh.vertex_faces)
-    normals = np.asarray(object_mesh.face_normals)
     t = np.asarray(touched, dtype=np.int64)
-    cand = vf[tris[np.maximum(t, 0)]]  # (f, k, 3, d) faces around each touched face's corners
-    same = np.einsum("fkvdx,fkx->fkvd", normals[np.maximum(cand, 0)], normals[np.maximum(t, 0)])
-    cand = np.where((same > 1 - 1e-12) & (cand >= 0) & (t >= 0)[:, :, None, None], cand, -1)
-    return _unique_per_row(np.concatenate([t, cand.reshape(len(t), -1)], axis=1))
+    ring = _coplanar_neighbours(object_mesh)[np.maximum(t, 0)]  # (f, k, w)
+    ring = np.where((t >= 0)[:, :, None], ring, -1)
+    return _unique_per_row(ring.reshape(len(t), -1))
 
 
 def contact_sets(
@@ -493,3 +510,13 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     gen_p[at] = gen_p[owner[at] * k]
     torque = np.cross(gen_p - c, gen_n) / float(torque_length)
     return np.concatenate([gen_n, torque], axis=-1).reshape(f, 6 * k, 6)
+
+
+def generator_rows(features) -> np.ndarray:
+    """Which rows of :func:`feature_generators`' ``(f, 6 k, 6)`` output are distinct, ``(f, 6 k)
+    bool``: the first three of a face or vertex feature (the next three repeat them), the first
+    four of an edge (its two contacts with its two directions), none of a padding slot."""
+    kind = np.asarray(features)[..., 0]
+    j = np.arange(6)
+    keep = (kind >= 0)[..., None] & ((j < 3) | ((j == 3) & (kind == EDGE)[..., None]))
+    return keep.reshape(len(kind), -1)

@@ -122,7 +122,7 @@ def _scan(pool, score, verts, threshold, method, rng):
 def _face_state(inv, facets, surface, faces):
     """Face quality of the current grasp, and the excess E_j of its faces' vertex wrenches."""
     excess = inv[:, 6][:, None] - inv @ surface.generator_affine(faces)  # (7, 7 g)
-    owner = np.repeat(np.arange(7), surface.n_generators)
+    owner = np.repeat(np.arange(7), excess.shape[1] // 7)
     norms = np.linalg.norm(inv[:, :6], axis=1)
     dist = excess / norms[:, None]  # outward distances a_j . w_v
     dist[np.arange(7)[:, None] == owner[None, :]] = np.inf

@@ -75,7 +75,7 @@ class ContactSurface:
         :data:`MAX_CONTACT_SPREAD` of the centroid's.
     fingertip : icr.fingertip.FingertipSurface or None
         The fingertip-centre geometry behind a ``"fingertip"`` surface (vertices' contacts).
-    contact_generators : (n, g, 6) float or None
+    contact_generators : icr.generator_table.GeneratorTable or None
         Fingertip surfaces: wrenches spanning every contact wrench of a fingertip centred on
         each face (its sampled part, as ``touched``), from the features it touches
         (:func:`icr.fingertip_field.feature_generators`): each vertex or edge contact with the
@@ -128,20 +128,20 @@ class ContactSurface:
     def n_generators(self) -> int:
         """Wrenches spanning each face's wrench set (:meth:`generators`)."""
         if self.contact_generators is not None:
-            return self.contact_generators.shape[1]
+            return self.contact_generators.width
         return 3 if self.touched is None else 3 * self.touched.shape[1]
 
     def generators(self, faces) -> np.ndarray:
         """Wrenches whose convex hull holds every contact wrench of each face,
-        ``(k, g, 6) float`` (``g`` = :attr:`n_generators`): the face's three corner wrenches,
-        or on a fingertip surface the corner wrenches of the object faces it touches (the
-        list padded by repeating its first face).
+        ``(k, g, 6) float`` (``g`` at most :attr:`n_generators`): the face's three corner
+        wrenches, or on a fingertip surface its feature generators (each face's list padded
+        by repeating one of its own, which spans the same hull).
 
         A zone test passed by a face's generators holds for every contact of that face.
         """
         faces = np.asarray(faces, dtype=np.int64)
         if self.contact_generators is not None:
-            return self.contact_generators[faces]
+            return self.contact_generators.padded(faces)
         if self.touched is None:
             return self.vertex_wrenches[faces]
         t = self.touched[faces]
@@ -161,7 +161,7 @@ class ContactSurface:
         touches on one read from a result's files, its own normal on a flat surface."""
         faces = np.asarray(faces, dtype=np.int64)
         if self.contact_generators is not None:  # the normals the zone test used
-            return [np.unique(g[:, :3], axis=0) for g in self.contact_generators[faces]]
+            return [np.unique(self.contact_generators.face(f)[:, :3], axis=0) for f in faces]
         if self.touched is None:
             return [self.normals[f][None] for f in faces]
         return [self.base.normals[t[t >= 0]] for t in self.touched[faces]]
@@ -357,7 +357,8 @@ class ContactSurface:
             ``finger_radius`` out of range, or the surface is not the input mesh.
         """
         from .fingertip import fingertip_surface
-        from .fingertip_field import contact_sets
+        from .fingertip_field import contact_sets, generator_rows
+        from .generator_table import GeneratorTable
 
         if self.kind not in ("mesh", "refined"):
             raise ParameterError(f"fingertips need the object's mesh; this surface is {self.kind}")
@@ -393,7 +394,9 @@ class ContactSurface:
             base=self,
             fingertip=tips,
             touched=sets.touched,
-            contact_generators=sets.generators,
+            contact_generators=GeneratorTable.from_padded(
+                sets.generators, generator_rows(sets.features)
+            ),
             wrenches=wrenches,
         )
         # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
@@ -464,7 +467,8 @@ class ContactSurface:
 
         touched = wrenches = generators = None
         if self.touched is not None:  # what the new faces touch, sampled again
-            from .fingertip_field import contact_sets
+            from .fingertip_field import contact_sets, generator_rows
+            from .generator_table import GeneratorTable
 
             children = np.flatnonzero(fresh)
             sets = contact_sets(
@@ -475,8 +479,9 @@ class ContactSurface:
                 torque_length=self.torque_length,
             )
             if self.contact_generators is not None:
-                generators = _padded_rows(
-                    self.contact_generators, parent, sets.generators, children
+                generators = self.contact_generators.take(parent).replaced(
+                    children,
+                    GeneratorTable.from_padded(sets.generators, generator_rows(sets.features)),
                 )
             width = max(self.touched.shape[1], sets.touched.shape[1])
             touched = np.full((len(tris), width), -1, dtype=np.int64)
@@ -573,23 +578,6 @@ def _analysed(
         body=origin.body,
         **fields,
     )
-
-
-def _padded_rows(inherited, parent, new, rows):
-    """``inherited[parent]`` ``(n, g, 6)`` with ``rows`` replaced by ``new`` ``(len(rows), h, 6)``,
-    both padded to the wider by repeating each row's first generator (the same hull); one
-    allocation (the arrays are tens of megabytes on a refined fingertip surface)."""
-    g, h = inherited.shape[1], new.shape[1]
-    width = max(g, h)
-    out = np.empty((len(parent), width, inherited.shape[2]), dtype=inherited.dtype)
-    if width == g:
-        np.take(inherited, parent, axis=0, out=out)
-    else:
-        out[:, :g] = inherited[parent]
-        out[:, g:] = out[:, :1]
-    out[rows, :h] = new
-    out[rows, h:] = new[:, :1]
-    return out
 
 
 def file_sha256(path) -> str:

@@ -1,0 +1,74 @@
+"""Per-face wrench generators of a fingertip surface, stored ragged.
+
+A face's generators span every contact wrench of a fingertip centred on it
+(:func:`icr.fingertip_field.feature_generators`): three or four per feature it touches, and a
+face touches one to a dozen features (two on average on the YCB mug). Padding every face to the
+widest made the table eight times its content (120 MB on the mug's certified surface), and each
+split of faces copied it whole. Here the rows of all faces are one array and each face owns a
+slice of it; splitting faces appends the new faces' rows and re-indexes the slices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GeneratorTable:
+    """Wrench generators of ``n`` faces: face ``f`` owns ``rows[start[f] : start[f] + count[f]]``.
+
+    Attributes
+    ----------
+    rows : (m, 6) float
+    start, count : (n,) int
+    """
+
+    rows: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+
+    @classmethod
+    def from_padded(cls, generators, keep) -> GeneratorTable:
+        """From a padded ``(n, g, 6)`` array and a ``(n, g)`` mask of the rows to keep (at least
+        one per face)."""
+        keep = np.asarray(keep, dtype=bool)
+        count = keep.sum(axis=1).astype(np.int64)
+        start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+        return cls(np.asarray(generators, dtype=float)[keep], start, count)
+
+    def __len__(self) -> int:
+        return len(self.count)
+
+    @property
+    def width(self) -> int:
+        """The most generators of one face."""
+        return int(self.count.max()) if len(self.count) else 0
+
+    def padded(self, faces) -> np.ndarray:
+        """The generators of ``faces`` as ``(k, w, 6)``, ``w`` the most among them, each face's
+        list padded by repeating its last generator (the same hull)."""
+        faces = np.asarray(faces, dtype=np.int64)
+        c = self.count[faces]
+        w = int(c.max()) if c.size else 0
+        last = np.maximum(c - 1, 0)
+        idx = self.start[faces][..., None] + np.minimum(np.arange(w), last[..., None])
+        return self.rows[idx]
+
+    def face(self, f) -> np.ndarray:
+        """The generators of one face, ``(count, 6)``."""
+        return self.rows[self.start[f] : self.start[f] + self.count[f]]
+
+    def take(self, faces) -> GeneratorTable:
+        """The table of the given faces, in that order (rows shared, not copied)."""
+        faces = np.asarray(faces, dtype=np.int64)
+        return GeneratorTable(self.rows, self.start[faces], self.count[faces])
+
+    def replaced(self, faces, other: GeneratorTable) -> GeneratorTable:
+        """This table with the given faces' generators replaced by ``other``'s, in order."""
+        faces = np.asarray(faces, dtype=np.int64)
+        start, count = self.start.copy(), self.count.copy()
+        start[faces] = other.start + len(self.rows)
+        count[faces] = other.count
+        return GeneratorTable(np.concatenate([self.rows, other.rows]), start, count)
