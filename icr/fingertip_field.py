@@ -226,8 +226,12 @@ def contact_sets(
     faces = np.asarray(faces, dtype=np.int64)
     ov = np.asarray(object_mesh.vertices, dtype=np.float64)
     of = np.asarray(object_mesh.faces, dtype=np.int64)
-    if vertex_contacts is None:
-        _, vertex_contact_faces, vertex_contacts = igl.point_mesh_squared_distance(verts, ov, of)
+    if vertex_contacts is None:  # only the vertices of the given faces
+        used, local = np.unique(faces, return_inverse=True)
+        _, vertex_contact_faces, vertex_contacts = igl.point_mesh_squared_distance(
+            verts[used], ov, of
+        )
+        verts, faces = verts[used], local.reshape(faces.shape)
     edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
     unique, inverse = np.unique(edges, axis=0, return_inverse=True)
     inverse = inverse.reshape(-1, 3)
