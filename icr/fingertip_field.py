@@ -150,24 +150,33 @@ def _unique_per_row(rows: np.ndarray) -> np.ndarray:
     return out
 
 
-_COPLANAR_NEIGHBOURS = weakref.WeakKeyDictionary()
+_PER_MESH = weakref.WeakKeyDictionary()
+
+
+def _per_mesh(object_mesh, build):
+    """``build(object_mesh)``, computed once per mesh object (the object's tables are asked
+    for at every split of faces)."""
+    tables = _PER_MESH.setdefault(object_mesh, {})
+    if build not in tables:
+        tables[build] = build(object_mesh)
+    return tables[build]
 
 
 def _coplanar_neighbours(object_mesh) -> np.ndarray:
     """For each object face, the faces sharing a vertex with it in its plane (itself first),
-    ``(n, w) int`` padded with -1; computed once per mesh."""
-    found = _COPLANAR_NEIGHBOURS.get(object_mesh)
-    if found is None:
-        tris = np.asarray(object_mesh.faces)
-        vf = np.asarray(object_mesh.vertex_faces)
-        normals = np.asarray(object_mesh.face_normals)
-        cand = vf[tris].reshape(len(tris), -1)  # (n, 3 d) faces around each face's corners
-        same = np.einsum("ncx,nx->nc", normals[np.maximum(cand, 0)], normals) > 1 - 1e-12
-        cand = np.where(same & (cand >= 0), cand, -1)
-        own = np.arange(len(tris))[:, None]
-        found = _unique_per_row(np.concatenate([own, np.where(cand == own, -1, cand)], axis=1))
-        _COPLANAR_NEIGHBOURS[object_mesh] = found
-    return found
+    ``(n, w) int`` padded with -1."""
+    return _per_mesh(object_mesh, _build_coplanar_neighbours)
+
+
+def _build_coplanar_neighbours(object_mesh) -> np.ndarray:
+    tris = np.asarray(object_mesh.faces)
+    vf = np.asarray(object_mesh.vertex_faces)
+    normals = np.asarray(object_mesh.face_normals)
+    cand = vf[tris].reshape(len(tris), -1)  # (n, 3 d) faces around each face's corners
+    same = np.einsum("ncx,nx->nc", normals[np.maximum(cand, 0)], normals) > 1 - 1e-12
+    cand = np.where(same & (cand >= 0), cand, -1)
+    own = np.arange(len(tris))[:, None]
+    return _unique_per_row(np.concatenate([own, np.where(cand == own, -1, cand)], axis=1))
 
 
 def _coplanar_ring(object_mesh, touched) -> np.ndarray:
@@ -479,9 +488,10 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     at = np.flatnonzero(kind == FACE)
     face_normal[at] = normals[a[at]]
     at = np.flatnonzero(kind == VERTEX)
-    face_normal[at] = _flat_vertex_normals(object_mesh)[a[at]]
+    face_normal[at] = _per_mesh(object_mesh, _flat_vertex_normals)[a[at]]
     edges = np.flatnonzero(kind == EDGE)
-    n_a, n_b = _lookup_edges(_edge_face_normals(object_mesh), a[edges], b[edges], len(verts))
+    table = _per_mesh(object_mesh, _edge_face_normals)
+    n_a, n_b = _lookup_edges(table, a[edges], b[edges], len(verts))
     coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
     face_normal[edges[coplanar]] = n_a[coplanar]
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
@@ -508,12 +518,14 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
         )
         gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi, u_lo, u_hi], axis=1)
         gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
+    out = np.empty((len(kind), 6, 6))
+    real = np.flatnonzero(kind >= 0)
+    out[real, :, :3] = gen_n[real]
+    out[real, :, 3:] = np.cross(gen_p[real] - c, gen_n[real]) / float(torque_length)
     # padding slots (kind -1) repeat their face's first feature, which is always a real one
     at = np.flatnonzero(kind < 0)
-    gen_n[at] = gen_n[owner[at] * k]
-    gen_p[at] = gen_p[owner[at] * k]
-    torque = np.cross(gen_p - c, gen_n) / float(torque_length)
-    return np.concatenate([gen_n, torque], axis=-1).reshape(f, 6 * k, 6)
+    out[at] = out[owner[at] * k]
+    return out.reshape(f, 6 * k, 6)
 
 
 def generator_rows(features) -> np.ndarray:
