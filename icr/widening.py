@@ -484,37 +484,78 @@ def certify_regions(
     (the same points, so the same wrenches and hull), and the regions are grown there with the
     whole-face test of Algorithm 3 and measured (:func:`icr.aim_points`).
     """
-    from scipy.sparse import identity
+    from .errors import RegionError
 
-    from .regions import compute_regions
-
-    # the band is cut from the widest estimate (centroids, whatever the face quality): a
-    # region certified on split faces cannot grow past the band
-    estimate = score_grasp(
-        surface, grasp.faces, min_quality, tolerances, membership="centroid", feasible="any"
+    (cert,) = certify_many(
+        surface,
+        [grasp],
+        min_quality,
+        levels=levels,
+        rings=rings,
+        keep=keep,
+        alpha=alpha,
+        tolerances=tolerances,
     )
-    if estimate is None or levels == 0:
-        fine, central = surface, np.arange(surface.n_faces)
-    else:
-        band = np.zeros(surface.n_faces, dtype=bool)
-        band[np.concatenate([np.asarray(r) for r in estimate.regions])] = True
-        step = surface.neighbours + identity(surface.n_faces, dtype=np.int8, format="csr")
-        for _ in range(rings):
-            band = (step @ band.astype(np.int8)) > 0
-        held = np.concatenate([np.asarray(grasp.faces), np.asarray(keep, dtype=np.int64)])
-        fine, _, central = surface.subdivided(np.flatnonzero(band), levels, keep=held)
-    faces = tuple(int(central[f]) for f in grasp.faces)
-    g = Grasp(faces, grasp.quality, grasp.face_quality)
-    regions = compute_regions(
-        fine, g, coverage="face", min_quality=min_quality, alpha=1.0, tolerances=tolerances
-    )
-    regions = Regions(
-        regions.faces, regions.min_quality, alpha, "face", regions.zone_normals, regions.seconds
-    )
-    cert = Certified(fine, g, regions, aim_points(fine, regions.faces), central)
+    if isinstance(cert, RegionError):
+        raise cert
     if levels > 0 and boundary_levels > 0:
         cert = refine_boundary(cert, boundary_levels, keep=keep, tolerances=tolerances)
     return cert
+
+
+def certify_many(
+    surface: ContactSurface,
+    grasps,
+    min_quality: float,
+    *,
+    levels: int = 2,
+    rings: int = 2,
+    keep=(),
+    alpha: float = float("nan"),
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> list:
+    """:func:`certify_regions` (without the boundary splits) of several grasps on one surface,
+    split once about all their regions' estimates: a list of :class:`Certified`, or of the
+    :class:`RegionError` a grasp's regions raised, in order. The grasps' faces keep their
+    centroids."""
+    from scipy.sparse import identity
+
+    from .errors import RegionError
+    from .regions import compute_regions
+
+    # the band is cut from the widest estimates (centroids, whatever the face quality)
+    band = np.zeros(surface.n_faces, dtype=bool)
+    for grasp in grasps:
+        estimate = score_grasp(
+            surface, grasp.faces, min_quality, tolerances, membership="centroid", feasible="any"
+        )
+        if estimate is not None:
+            band[np.concatenate([np.asarray(r) for r in estimate.regions])] = True
+    if levels == 0 or not band.any():
+        fine, central = surface, np.arange(surface.n_faces)
+    else:
+        step = surface.neighbours + identity(surface.n_faces, dtype=np.int8, format="csr")
+        for _ in range(rings):
+            band = (step @ band.astype(np.int8)) > 0
+        held = np.concatenate(
+            [np.asarray(keep, dtype=np.int64)] + [np.asarray(g.faces) for g in grasps]
+        )
+        fine, _, central = surface.subdivided(np.flatnonzero(band), levels, keep=held)
+    out = []
+    for grasp in grasps:
+        g = Grasp(tuple(int(central[f]) for f in grasp.faces), grasp.quality, grasp.face_quality)
+        try:
+            regions = compute_regions(
+                fine, g, coverage="face", min_quality=min_quality, alpha=1.0, tolerances=tolerances
+            )
+        except RegionError as exc:
+            out.append(exc)
+            continue
+        regions = Regions(
+            regions.faces, regions.min_quality, alpha, "face", regions.zone_normals, regions.seconds
+        )
+        out.append(Certified(fine, g, regions, aim_points(fine, regions.faces), central))
+    return out
 
 
 def refine_boundary(
@@ -601,18 +642,27 @@ def certify_best(
     """
     from .errors import RegionError
 
-    # every certified surface keeps the reference's centroids too (it is recorded beside)
+    # one split surface for all, keeping every grasp's centroids (the reference's recorded)
     keep = np.concatenate([np.asarray(keep, dtype=np.int64), np.asarray(reference.faces)])
-    plain = {"levels": levels, "boundary_levels": 0, "keep": keep, "alpha": float(alpha)}
-    best = first = certify_regions(surface, reference, min_quality, tolerances=tolerances, **plain)
+    grasps, seen = [reference], {tuple(reference.faces)}
     for g in others:
-        if g.faces == reference.faces:
-            continue
-        try:
-            c = certify_regions(surface, g, min_quality, tolerances=tolerances, **plain)
-        except RegionError:
-            continue
-        if c.aims.min_radius > best.aims.min_radius:
+        if tuple(g.faces) not in seen:
+            seen.add(tuple(g.faces))
+            grasps.append(g)
+    found = certify_many(
+        surface,
+        grasps,
+        min_quality,
+        levels=levels,
+        keep=keep,
+        alpha=float(alpha),
+        tolerances=tolerances,
+    )
+    if isinstance(found[0], RegionError):
+        raise found[0]
+    best = first = found[0]
+    for c in found[1:]:
+        if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
     if levels == 0 or boundary_levels == 0:
         return best, first
