@@ -479,8 +479,10 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     c = np.asarray(reference_point, dtype=float)
     x = np.asarray(triangles, dtype=float)  # (f, 3, 3)
     f, k = features.shape[:2]
-    kind, a, b = (features[..., i].ravel() for i in range(3))  # one slot per (face, feature)
-    owner = np.repeat(np.arange(f), k)
+    slots = features.reshape(-1, 3)  # one slot per (face, feature)
+    real = np.flatnonzero(slots[:, 0] >= 0)
+    kind, a, b = slots[real, 0], slots[real, 1], slots[real, 2]
+    owner = real // k
     # a vertex or edge inside a flat patch (the pieces of a refined face) is touched only along
     # the patch's normal: the nearest point of x is that vertex or edge only when x - p is
     # normal to the patch; the directions to the corners would be a needlessly wide cone
@@ -518,13 +520,12 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
         )
         gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi, u_lo, u_hi], axis=1)
         gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
-    out = np.empty((len(kind), 6, 6))
-    real = np.flatnonzero(kind >= 0)
-    out[real, :, :3] = gen_n[real]
-    out[real, :, 3:] = np.cross(gen_p[real] - c, gen_n[real]) / float(torque_length)
-    # padding slots (kind -1) repeat their face's first feature, which is always a real one
-    at = np.flatnonzero(kind < 0)
-    out[at] = out[owner[at] * k]
+    out = np.empty((len(slots), 6, 6))
+    out[real, :, :3] = gen_n
+    out[real, :, 3:] = np.cross(gen_p - c, gen_n) / float(torque_length)
+    # padding slots repeat their face's first feature, which is always a real one
+    pad = np.flatnonzero(slots[:, 0] < 0)
+    out[pad] = out[(pad // k) * k]
     return out.reshape(f, 6 * k, 6)
 
 
