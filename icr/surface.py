@@ -929,13 +929,25 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         touched = np.full((len(analysed.faces), width), -1, dtype=np.int64)
         for region, patch in zip(result.regions, result.contact_patches, strict=True):
             touched[np.asarray(region, dtype=np.int64), : len(patch)] = patch
+    kind = str(info.get("kind", "refined"))
+    source = None
+    if kind == "refined":  # each piece lies in an input face: the one nearest its centroid
+        import igl
+
+        _, source, _ = igl.point_mesh_squared_distance(
+            np.asarray(analysed.triangles_center, dtype=float),
+            np.asarray(base.mesh.vertices, dtype=float),
+            np.asarray(base.mesh.faces, dtype=np.int64),
+        )
+        source = np.asarray(source, dtype=np.int64)
     return _from_file(
         base,
         analysed,
-        kind=str(info.get("kind", "refined")),
+        kind=kind,
         finger_radius=float(info.get("finger_radius_m") or 0.0),
         base=base,
         touched=touched,
+        source_faces=source,
     )
 
 

@@ -59,6 +59,25 @@ def test_contract_fields(saved):
     assert d["history"]["face_quality"][-1] == pytest.approx(d["grasp"]["face_quality"], rel=1e-9)
 
 
+def test_refined_surface_from_files_knows_each_pieces_input_face(saved):
+    """Read back, a refined surface maps each face to the input face it lies in (as built)."""
+    result, path = saved
+    built = icr.load_analysed_surface(result)  # the in-memory surface the result carries
+    read = icr.load_analysed_surface(icr.load_result(path), path)
+    assert read.kind == "refined" and read.n_faces == built.n_faces
+    box = read.input_mesh
+    # each piece's centroid lies in the plane of, and inside, the input face recorded for it
+    src = read.source_faces
+    gap = np.einsum("fd,fd->f", read.points - box.triangles_center[src], box.face_normals[src])
+    assert np.abs(gap).max() < 1e-12
+    bary = trimesh.triangles.points_to_barycentric(box.triangles[src], read.points)
+    assert bary.min() > -1e-9
+    # where the centroid is inside one input face only, it is the face the piece was cut from
+    inner = bary.min(axis=1) > 1e-9
+    assert inner.mean() > 0.5
+    np.testing.assert_array_equal(src[inner], built.source_faces[inner])
+
+
 def test_checkable_without_the_library(saved):
     """Rebuild the wrenches from the file and the mesh with trimesh and qhull only."""
     _, path = saved
