@@ -22,8 +22,10 @@ checked exactly, as Algorithm 3 checks any grasp. The search:
    zone; it is kept only if it stays feasible and raises the smallest tolerance (then the
    mean, to break ties). Rounds repeat until no move helps.
 4. The search compares estimates (:func:`_estimate`); its best few grasps and Algorithm 2's
-   are then measured exactly on faces split about their regions (:func:`certify_regions`)
-   and the widest is kept (:func:`certify_best`), never narrower than Algorithm 2's.
+   are then measured exactly on faces split about their regions (:func:`certify_many`),
+   the widest is kept (:func:`certify_best`), never narrower than Algorithm 2's, and its
+   regions are grown further by splitting the faces just outside them
+   (:func:`refine_boundary`).
 
 Moving a contact into the middle of its region moves it away from the zone's boundary, where
 the slack of the grasp's facets is largest; the new hull's facets pass through that contact,
@@ -482,7 +484,9 @@ def certify_regions(
     ``rings`` rings of neighbours around them are split ``levels`` times
     (:meth:`ContactSurface.subdivided`), the grasp moves to the central children of its faces
     (the same points, so the same wrenches and hull), and the regions are grown there with the
-    whole-face test of Algorithm 3 and measured (:func:`icr.aim_points`).
+    whole-face test of Algorithm 3 and measured (:func:`icr.aim_points`); then
+    ``boundary_levels`` boundary splits (:func:`refine_boundary`). ``keep``: further faces
+    whose centroids must stay faces' centroids (:meth:`Certified.moved` maps them).
     """
     from .errors import RegionError
 
