@@ -127,6 +127,63 @@ def faces_around(object_mesh, features) -> np.ndarray:
     return out
 
 
+def _vertex_face_lists(object_mesh):
+    """The faces around each vertex as CSR ``(start, faces)``: vertex ``v``'s are
+    ``faces[start[v] : start[v + 1]]``, ascending (``vertex_faces`` pads every vertex to the
+    largest valence, 94 on the refined 62k-face knight)."""
+    tris = np.asarray(object_mesh.faces, dtype=np.int64)
+    corner = tris.ravel()
+    order = np.lexsort((np.repeat(np.arange(len(tris)), 3), corner))
+    counts = np.bincount(corner, minlength=len(object_mesh.vertices))
+    start = np.concatenate([[0], np.cumsum(counts)])
+    return start, order // 3
+
+
+def _gather(start, values, keys):
+    """For each key, the CSR list ``values[start[key] : start[key + 1]]``, concatenated, with
+    the position of its key: ``(positions, values)``."""
+    counts = start[keys + 1] - start[keys]
+    owner = np.repeat(np.arange(len(keys)), counts)
+    offset = np.arange(counts.sum()) - np.repeat(np.cumsum(counts) - counts, counts)
+    return owner, values[start[keys][owner] + offset]
+
+
+def _rows_of_pairs(n_rows, row, value, n_values):
+    """The distinct values of each row given as (row, value) pairs, ascending, padded with -1."""
+    key = np.unique(row * n_values + value)
+    row, value = key // n_values, key % n_values
+    counts = np.bincount(row, minlength=n_rows)
+    out = np.full((n_rows, int(counts.max()) if n_rows else 0), -1, dtype=np.int64)
+    out[row, np.arange(len(key)) - np.repeat(np.cumsum(counts) - counts, counts)] = value
+    return out
+
+
+def _faces_around_rows(object_mesh, features) -> np.ndarray:
+    """The union of :func:`faces_around` over each row of a ``(f, k, 3)`` feature array,
+    ``(f, w) int`` ascending and padded with -1, computed from lists of the faces around each
+    vertex rather than arrays padded to the largest valence."""
+    f, k = features.shape[:2]
+    n = len(object_mesh.faces)
+    slots = features.reshape(-1, 3)
+    owner = np.repeat(np.arange(f), k)
+    start, around = _per_mesh(object_mesh, _vertex_face_lists)
+    rows, values = [], []
+    at = np.flatnonzero(slots[:, 0] == FACE)
+    rows.append(owner[at])
+    values.append(slots[at, 1])
+    at = np.flatnonzero(slots[:, 0] == VERTEX)
+    pos, faces = _gather(start, around, slots[at, 1])
+    rows.append(owner[at][pos])
+    values.append(faces)
+    at = np.flatnonzero(slots[:, 0] == EDGE)
+    pos, faces = _gather(start, around, slots[at, 1])  # the faces around one end ...
+    other = np.asarray(object_mesh.faces)[faces]
+    has = (other == slots[at, 2][pos][:, None]).any(axis=1)  # ... holding the other end too
+    rows.append(owner[at][pos[has]])
+    values.append(faces[has])
+    return _rows_of_pairs(f, np.concatenate(rows), np.concatenate(values), n)
+
+
 # further samples inside each face (barycentric), beside its vertices, edge midpoints and centroid
 _INNER = (
     np.array(
@@ -169,14 +226,16 @@ def _coplanar_neighbours(object_mesh) -> np.ndarray:
 
 
 def _build_coplanar_neighbours(object_mesh) -> np.ndarray:
-    tris = np.asarray(object_mesh.faces)
-    vf = np.asarray(object_mesh.vertex_faces)
+    tris = np.asarray(object_mesh.faces, dtype=np.int64)
     normals = np.asarray(object_mesh.face_normals)
-    cand = vf[tris].reshape(len(tris), -1)  # (n, 3 d) faces around each face's corners
-    same = np.einsum("ncx,nx->nc", normals[np.maximum(cand, 0)], normals) > 1 - 1e-12
-    cand = np.where(same & (cand >= 0), cand, -1)
-    own = np.arange(len(tris))[:, None]
-    return _unique_per_row(np.concatenate([own, np.where(cand == own, -1, cand)], axis=1))
+    start, around = _per_mesh(object_mesh, _vertex_face_lists)
+    pos, other = _gather(start, around, tris.ravel())  # faces around each face's corners
+    face = pos // 3
+    same = np.einsum("px,px->p", normals[other], normals[face]) > 1 - 1e-12
+    face, other = np.concatenate([np.arange(len(tris)), face[same]]), np.concatenate(
+        [np.arange(len(tris)), other[same]]
+    )
+    return _rows_of_pairs(len(tris), face, other, len(tris))
 
 
 def _coplanar_ring(object_mesh, touched) -> np.ndarray:
@@ -254,24 +313,7 @@ def contact_sets(
     m = len(unique)
     feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
     feat_query = features_of(object_mesh, near, which)
-    around_vertex = faces_around(object_mesh, feat_vertex)
-    around_query = faces_around(object_mesh, feat_query)
     nf = len(faces)
-    per_face = np.concatenate(
-        [
-            around_vertex[faces].reshape(nf, -1),
-            around_query[inverse].reshape(nf, -1),
-            around_query[m : m + nf],
-            around_query[m + nf :].reshape(nf, -1),
-        ],
-        axis=1,
-    )
-    touched = _unique_per_row(per_face)
-    if coplanar:
-        touched = _coplanar_ring(object_mesh, touched)
-    cent = near[m : m + len(faces)]
-    gap = cent - verts[faces].mean(axis=1)
-    normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
     features = _unique_rows(
         np.concatenate(
             [
@@ -283,6 +325,12 @@ def contact_sets(
             axis=1,
         )
     )
+    touched = _faces_around_rows(object_mesh, features)
+    if coplanar:
+        touched = _coplanar_ring(object_mesh, touched)
+    cent = near[m : m + len(faces)]
+    gap = cent - verts[faces].mean(axis=1)
+    normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
     generators = None
     if reference_point is not None:
         generators = feature_generators(object_mesh, tri, features, reference_point, torque_length)
