@@ -219,23 +219,23 @@ def _per_mesh(object_mesh, build):
     return tables[build]
 
 
-def _coplanar_neighbours(object_mesh) -> np.ndarray:
-    """For each object face, the faces sharing a vertex with it in its plane (itself first),
-    ``(n, w) int`` padded with -1."""
+def _coplanar_neighbours(object_mesh):
+    """For each object face, the faces sharing a vertex with it in its plane (itself among
+    them), as CSR ``(start, faces)``, ascending."""
     return _per_mesh(object_mesh, _build_coplanar_neighbours)
 
 
-def _build_coplanar_neighbours(object_mesh) -> np.ndarray:
+def _build_coplanar_neighbours(object_mesh):
     tris = np.asarray(object_mesh.faces, dtype=np.int64)
     normals = np.asarray(object_mesh.face_normals)
     start, around = _per_mesh(object_mesh, _vertex_face_lists)
     pos, other = _gather(start, around, tris.ravel())  # faces around each face's corners
     face = pos // 3
     same = np.einsum("px,px->p", normals[other], normals[face]) > 1 - 1e-12
-    face, other = np.concatenate([np.arange(len(tris)), face[same]]), np.concatenate(
-        [np.arange(len(tris)), other[same]]
-    )
-    return _rows_of_pairs(len(tris), face, other, len(tris))
+    n = len(tris)
+    key = np.unique(np.concatenate([np.arange(n) * (n + 1), face[same] * n + other[same]]))
+    counts = np.bincount(key // n, minlength=n)
+    return np.concatenate([[0], np.cumsum(counts)]), key % n
 
 
 def _coplanar_ring(object_mesh, touched) -> np.ndarray:
@@ -243,9 +243,10 @@ def _coplanar_ring(object_mesh, touched) -> np.ndarray:
     face's plane (the pieces of one face of a refined mesh: no other normal, so no wider cone),
     padded with -1."""
     t = np.asarray(touched, dtype=np.int64)
-    ring = _coplanar_neighbours(object_mesh)[np.maximum(t, 0)]  # (f, k, w)
-    ring = np.where((t >= 0)[:, :, None], ring, -1)
-    return _unique_per_row(ring.reshape(len(t), -1))
+    row, col = np.nonzero(t >= 0)
+    start, faces = _coplanar_neighbours(object_mesh)
+    pos, ring = _gather(start, faces, t[row, col])
+    return _rows_of_pairs(len(t), row[pos], ring, len(object_mesh.faces))
 
 
 def contact_sets(
