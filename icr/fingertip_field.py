@@ -380,16 +380,19 @@ def _flat_vertex_normals(object_mesh):
     """Inward normal of the flat patch around each vertex, ``(v, 3)``: NaN where its faces are
     not coplanar or it lies on the mesh's border."""
     normals = -np.asarray(object_mesh.face_normals, dtype=float)
-    vf = np.asarray(object_mesh.vertex_faces)  # (v, d) padded with -1
-    around = normals[np.maximum(vf, 0)]  # (v, d, 3)
-    first = around[:, 0]
-    same = (np.einsum("vdx,vx->vd", around, first) > _COPLANAR) | (vf < 0)
+    n_verts = len(object_mesh.vertices)
+    start, around = _per_mesh(object_mesh, _vertex_face_lists)
+    used = start[1:] > start[:-1]
+    first = np.full((n_verts, 3), np.nan)
+    first[used] = normals[around[start[1:][used] - 1]]  # its highest-numbered face's, as before
+    owner, faces = _gather(start, around, np.arange(n_verts))
+    differs = np.einsum("px,px->p", normals[faces], first[owner]) <= _COPLANAR
+    flat = used & (np.bincount(owner[differs], minlength=n_verts) == 0)
     # a vertex on the border of an open mesh is touched from beyond the border too
     edges = np.asarray(object_mesh.edges_sorted)
     border = edges[trimesh.grouping.group_rows(edges, require_count=1)]
-    inner = np.ones(len(vf), dtype=bool)
-    inner[border.ravel()] = False
-    return np.where((same.all(axis=1) & inner & (vf[:, 0] >= 0))[:, None], first, np.nan)
+    flat[border.ravel()] = False
+    return np.where(flat[:, None], first, np.nan)
 
 
 def _unique_rows(per_face: np.ndarray) -> np.ndarray:
