@@ -59,16 +59,21 @@ class ContactSets:
         Inward contact normal there.
     features : (f, k, 3) int
         The features touched at each face's samples (:func:`features_of`), padded with -1.
-    generators : (f, 6 k, 6) float
+    table : icr.generator_table.GeneratorTable
         Wrenches spanning every contact wrench of a fingertip centred on each face and touching
-        one of those features (:func:`feature_generators`).
+        one of those features (:func:`feature_generator_table`).
     """
 
     touched: np.ndarray
     centroid_contacts: np.ndarray
     centroid_normals: np.ndarray
     features: np.ndarray | None = None
-    generators: np.ndarray | None = None
+    table: object | None = None
+
+    @property
+    def generators(self) -> np.ndarray | None:
+        """The table as ``(f, g, 6)``, each face's rows padded by repeating its last."""
+        return None if self.table is None else self.table.padded(np.arange(len(self.table)))
 
     @property
     def sizes(self) -> np.ndarray:
@@ -332,15 +337,15 @@ def contact_sets(
     cent = near[m : m + len(faces)]
     gap = cent - verts[faces].mean(axis=1)
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
-    generators = None
+    table = None
     if reference_point is not None:
-        generators = feature_generators(object_mesh, tri, features, reference_point, torque_length)
+        table = feature_generator_table(object_mesh, tri, features, reference_point, torque_length)
     return ContactSets(
         touched=touched,
         centroid_contacts=cent,
         centroid_normals=normals,
         features=features,
-        generators=generators,
+        table=table,
     )
 
 
@@ -529,11 +534,43 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
     level) holds for all those contacts. Rows are padded by repeating a generator of the
     face's first feature.
     """
+    f, k = features.shape[:2]
+    wrench, real, slots = _feature_wrenches(
+        object_mesh, triangles, features, reference_point, torque_length
+    )
+    out = np.empty((len(slots), 6, 6))
+    out[real] = wrench
+    # padding slots repeat their face's first feature, which is always a real one
+    pad = np.flatnonzero(slots[:, 0] < 0)
+    out[pad] = out[(pad // k) * k]
+    return out.reshape(f, 6 * k, 6)
+
+
+def feature_generator_table(object_mesh, triangles, features, reference_point, torque_length):
+    """:func:`feature_generators` as a :class:`icr.generator_table.GeneratorTable` of the
+    distinct rows: the first three of a face or vertex feature (the next three repeat them), the
+    first four of an edge (its two contacts with its two directions); no padding."""
+    from .generator_table import GeneratorTable
+
+    f, k = features.shape[:2]
+    wrench, real, slots = _feature_wrenches(
+        object_mesh, triangles, features, reference_point, torque_length
+    )
+    j = np.arange(6)
+    keep = (j < 3) | ((j == 3) & (slots[real, 0] == EDGE)[:, None])
+    count = np.bincount(real // k, weights=keep.sum(axis=1), minlength=f).astype(np.int64)
+    start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
+    return GeneratorTable(wrench[keep], start, count)
+
+
+def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_length):
+    """The six wrenches of each real feature slot (:func:`feature_generators`):
+    ``(wrenches (r, 6, 6), real slot indices (r,), slots (f k, 3))``."""
     verts = np.asarray(object_mesh.vertices, dtype=float)
     normals = -np.asarray(object_mesh.face_normals, dtype=float)  # inward
     c = np.asarray(reference_point, dtype=float)
     x = np.asarray(triangles, dtype=float)  # (f, 3, 3)
-    f, k = features.shape[:2]
+    k = features.shape[1]
     slots = features.reshape(-1, 3)  # one slot per (face, feature)
     real = np.flatnonzero(slots[:, 0] >= 0)
     kind, a, b = slots[real, 0], slots[real, 1], slots[real, 2]
@@ -575,20 +612,7 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
         )
         gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi, u_lo, u_hi], axis=1)
         gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
-    out = np.empty((len(slots), 6, 6))
-    out[real, :, :3] = gen_n
-    out[real, :, 3:] = np.cross(gen_p - c, gen_n) / float(torque_length)
-    # padding slots repeat their face's first feature, which is always a real one
-    pad = np.flatnonzero(slots[:, 0] < 0)
-    out[pad] = out[(pad // k) * k]
-    return out.reshape(f, 6 * k, 6)
-
-
-def generator_rows(features) -> np.ndarray:
-    """Which rows of :func:`feature_generators`' ``(f, 6 k, 6)`` output are distinct, ``(f, 6 k)
-    bool``: the first three of a face or vertex feature (the next three repeat them), the first
-    four of an edge (its two contacts with its two directions), none of a padding slot."""
-    kind = np.asarray(features)[..., 0]
-    j = np.arange(6)
-    keep = (kind >= 0)[..., None] & ((j < 3) | ((j == 3) & (kind == EDGE)[..., None]))
-    return keep.reshape(len(kind), -1)
+    wrench = np.empty((len(real), 6, 6))
+    wrench[:, :, :3] = gen_n
+    wrench[:, :, 3:] = np.cross(gen_p - c, gen_n) / float(torque_length)
+    return wrench, real, slots

@@ -29,15 +29,6 @@ class GeneratorTable:
     start: np.ndarray
     count: np.ndarray
 
-    @classmethod
-    def from_padded(cls, generators, keep) -> GeneratorTable:
-        """From a padded ``(n, g, 6)`` array and a ``(n, g)`` mask of the rows to keep (at least
-        one per face)."""
-        keep = np.asarray(keep, dtype=bool)
-        count = keep.sum(axis=1).astype(np.int64)
-        start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
-        return cls(np.asarray(generators, dtype=float)[keep], start, count)
-
     def __len__(self) -> int:
         return len(self.count)
 

@@ -357,8 +357,7 @@ class ContactSurface:
             ``finger_radius`` out of range, or the surface is not the input mesh.
         """
         from .fingertip import fingertip_surface
-        from .fingertip_field import contact_sets, generator_rows
-        from .generator_table import GeneratorTable
+        from .fingertip_field import contact_sets
 
         if self.kind not in ("mesh", "refined"):
             raise ParameterError(f"fingertips need the object's mesh; this surface is {self.kind}")
@@ -394,9 +393,7 @@ class ContactSurface:
             base=self,
             fingertip=tips,
             touched=sets.touched,
-            contact_generators=GeneratorTable.from_padded(
-                sets.generators, generator_rows(sets.features)
-            ),
+            contact_generators=sets.table,
             wrenches=wrenches,
         )
         # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
@@ -467,8 +464,7 @@ class ContactSurface:
 
         touched = wrenches = generators = None
         if self.touched is not None:  # what the new faces touch, sampled again
-            from .fingertip_field import contact_sets, generator_rows
-            from .generator_table import GeneratorTable
+            from .fingertip_field import contact_sets
 
             children = np.flatnonzero(fresh)
             sets = contact_sets(
@@ -479,10 +475,7 @@ class ContactSurface:
                 torque_length=self.torque_length,
             )
             if self.contact_generators is not None:
-                generators = self.contact_generators.take(parent).replaced(
-                    children,
-                    GeneratorTable.from_padded(sets.generators, generator_rows(sets.features)),
-                )
+                generators = self.contact_generators.take(parent).replaced(children, sets.table)
             width = max(self.touched.shape[1], sets.touched.shape[1])
             touched = np.full((len(tris), width), -1, dtype=np.int64)
             touched[:, : self.touched.shape[1]] = self.touched[parent]
