@@ -463,10 +463,14 @@ class ContactSurface:
             return None if values is None else np.asarray(values)[parent]
 
         touched = wrenches = generators = None
-        if self.touched is not None:  # what the new faces touch, sampled again
+        children = np.flatnonzero(fresh)
+        if self.touched is not None and children.size == 0:  # nothing split: the same faces
+            touched, wrenches = self.touched[parent], self.wrenches[parent]
+            if self.contact_generators is not None:
+                generators = self.contact_generators.take(parent)
+        elif self.touched is not None:  # what the new faces touch, sampled again
             from .fingertip_field import contact_sets
 
-            children = np.flatnonzero(fresh)
             sets = contact_sets(
                 self.base.mesh,
                 mesh.vertices,

@@ -193,3 +193,17 @@ def test_flat_features_are_interior_to_a_flat_patch():
         coplanar_edges(cube, np.asarray(cube.edges_unique))[0].sum() == 48
     )  # the sides' inner edges
     assert np.isfinite(flat_v[:, 0]).sum() == 6  # the centres of the sides, not edges or corners
+
+
+def test_splitting_nothing_keeps_a_fingertip_surface():
+    """No face split (an empty set, or zero levels): the same faces, sets and generators, and
+    the contact sets are not asked for zero faces (which once raised)."""
+    surface = _fingertip_surface(MODELS / "knight.obj", 0.0044)
+    every = np.arange(surface.n_faces)
+    for faces, levels in (([], 2), ([0, 1], 0)):
+        fine, parent, central = surface.subdivided(faces, levels)
+        np.testing.assert_array_equal(parent, every)
+        np.testing.assert_array_equal(central, every)
+        np.testing.assert_array_equal(fine.touched, surface.touched)
+        np.testing.assert_array_equal(fine.wrenches, surface.wrenches)
+        np.testing.assert_array_equal(fine.generators(every), surface.generators(every))
