@@ -151,3 +151,49 @@ def aim_points(surface, regions) -> AimPoints:
         faces=np.array([f[1] for f in found], dtype=np.int64),
         radii=np.array([f[2] for f in found], dtype=float),
     )
+
+
+@dataclass(frozen=True)
+class Clearance:
+    """How close two regions come to each other.
+
+    Attributes
+    ----------
+    pair : (int, int)
+        The two regions nearest each other.
+    upper, lower : float, metres
+        Bounds of the least distance between their points: ``upper`` is the least distance
+        between their faces' vertices (points of both regions, so the least distance is at most
+        that), ``lower`` is ``upper`` less the longest edge of each region's faces (every point
+        of a face lies within its longest edge of one of its vertices).
+    """
+
+    pair: tuple[int, int]
+    upper: float
+    lower: float
+
+
+def region_clearance(surface, regions) -> Clearance | None:
+    """The two regions that come nearest each other, with bounds of how near (:class:`Clearance`):
+    on a surface of fingertip centres, fingertips of radius ``r`` centred in two regions can
+    overlap only if ``lower < 2 r``, and do for some placements if ``upper < 2 r``. None for
+    fewer than two regions."""
+    if len(regions) < 2:
+        return None
+    verts = np.asarray(surface.mesh.vertices)
+    tris = np.asarray(surface.mesh.faces)
+    points, edges = [], []
+    for region in regions:
+        faces = tris[np.asarray(region, dtype=np.int64)]
+        points.append(verts[np.unique(faces)])
+        tri = verts[faces]
+        edges.append(float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max()))
+    trees = [cKDTree(p) for p in points]
+    best = None
+    for i in range(len(regions)):
+        for j in range(i + 1, len(regions)):
+            d = float(trees[j].query(points[i])[0].min())
+            if best is None or d < best[0]:
+                best = (d, i, j)
+    d, i, j = best
+    return Clearance((i, j), d, max(d - edges[i] - edges[j], 0.0))

@@ -197,6 +197,7 @@ def test_run_writes_the_report_folder(tmp_path, capsys):
     )
     assert code == 0, err
     assert "fingertip centres for radius 8 mm" in stdout and "aim at these points" in stdout
+    assert "clearance   " in stdout  # whether fingertips centred in two regions can overlap
     for name in (
         "result.json",
         "result.surface.obj",

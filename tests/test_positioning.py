@@ -98,3 +98,49 @@ def test_aim_point_of_a_box_side_is_its_middle(box_surface):
     # the side is 0.12 x 0.15 m: the farthest point from its rim is 0.06 m from it
     np.testing.assert_allclose(aims.radii[0], 0.06, rtol=1e-12)
     assert abs(aims.points[0][0]) < 1e-12
+
+
+def test_clearance_of_two_strips_of_a_box_side(box_surface):
+    """Two strips of the box's top side 3 cm apart (x < -0.02 m and x > 0.01 m): the vertices
+    of both lie on the lines x = -0.02 and x = 0.01, so the least vertex distance is the true
+    distance, 0.03 m; the lower bound stays below it by at most two face edges."""
+    from icr.positioning import region_clearance
+
+    side = _top_side(box_surface)
+    x = box_surface.mesh.triangles[side][:, :, 0]
+    left = side[(x <= -0.02 + 1e-12).all(axis=1)]
+    right = side[(x >= 0.01 - 1e-12).all(axis=1)]
+    third = side[(x >= 0.05 - 1e-12).all(axis=1)]  # inside the right strip's reach: nearer it
+    c = region_clearance(box_surface, [left, right])
+    assert c.pair == (0, 1)
+    np.testing.assert_allclose(c.upper, 0.03, rtol=1e-12)
+    edge = np.linalg.norm(np.diff(box_surface.mesh.triangles[side], axis=1), axis=2).max()
+    assert 0.03 - 2 * edge - 1e-12 <= c.lower <= 0.03
+    assert region_clearance(box_surface, [left]) is None
+    c = region_clearance(box_surface, [left, third, right])
+    assert c.pair == (1, 2) and c.upper == 0.0  # the third strip lies inside the right one
+
+
+def test_clearance_bounds_the_distance_between_region_points(knight_surface):
+    """Against brute force: ``upper`` is the least distance between the two regions' vertices
+    (scipy's cdist over every pair), and no two points sampled in the two regions are nearer
+    than ``lower``."""
+    from scipy.spatial.distance import cdist
+
+    from icr.positioning import region_clearance
+
+    rng = np.random.default_rng(4)
+    fine = knight_surface.refined(0.001)  # faces of at most 1 mm: a lower bound above zero
+    tri = fine.mesh.triangles
+    gap = np.linalg.norm(tri - knight_surface.points[100], axis=2)  # corners to a centroid
+    a = np.flatnonzero(gap.max(axis=1) < 0.005)  # a patch, and faces 10 to 14 mm from it
+    b = np.flatnonzero((gap.min(axis=1) > 0.010) & (gap.max(axis=1) < 0.014))
+    c = region_clearance(fine, [a, b])
+    assert c.lower > 0.002
+    va = tri[a].reshape(-1, 3)
+    vb = tri[b].reshape(-1, 3)
+    assert c.upper == pytest.approx(cdist(va, vb).min(), abs=1e-15)
+    wa = rng.dirichlet(np.ones(3), (4000,))
+    pa = np.einsum("nk,nkd->nd", wa, tri[rng.choice(a, 4000)])
+    pb = np.einsum("nk,nkd->nd", wa[::-1], tri[rng.choice(b, 4000)])
+    assert cdist(pa, pb).min() >= c.lower

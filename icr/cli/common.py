@@ -183,9 +183,31 @@ def summary(p, wall: float) -> str:
         f"regions     faces per finger: {sizes}",
         f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
         tolerance_line(r),
+        *clearance_lines(p),
         f"total       {sum(t.values()) * 1e3:.1f} ms in the three phases, {wall:.2f} s wall",
     ]
     return "\n".join(lines)
+
+
+def clearance_lines(p) -> list[str]:
+    """Whether fingertips centred in two regions can overlap (surfaces of fingertip centres)."""
+    from ..positioning import region_clearance
+
+    r = p.surface.finger_radius
+    c = region_clearance(p.surface, p.result.regions) if r > 0 else None
+    if c is None:
+        return []
+    i, j = c.pair
+    if c.lower >= 2 * r:
+        return [
+            f"clearance   fingertips never overlap: the regions are at least "
+            f"{c.lower * 1e3:.3g} mm apart (twice the radius is {2 * r * 1e3:.3g} mm)"
+        ]
+    how = "overlap for some placements" if c.upper < 2 * r else "may overlap"
+    return [
+        f"clearance   regions {i} and {j} come within {c.upper * 1e3:.3g} mm of each other: "
+        f"fingertips of radius {r * 1e3:.3g} mm centred there {how}"
+    ]
 
 
 def histogram(p, plot_path: Path, samples: int, seed: int):
