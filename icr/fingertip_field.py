@@ -40,6 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from .refinement import unique_edges
+
 FEATURE_TOL = 1e-7
 """A barycentric coordinate below this puts the nearest point on the face's edge (two below:
 at its vertex); libigl's nearest points on an edge carry rounding of about 1e-15."""
@@ -109,39 +111,20 @@ def feature_faces(object_mesh, points, faces) -> np.ndarray:
     Returns
     -------
     around : (s, d) int
-        Padded with -1.
+        Ascending, padded with -1.
     """
-    return faces_around(object_mesh, features_of(object_mesh, points, faces))
-
-
-def faces_around(object_mesh, features) -> np.ndarray:
-    """Faces around each feature of a ``(s, 3)`` feature array (:func:`features_of`): a face
-    itself, the faces having both ends of an edge, every face around a vertex; ``(s, d) int``
-    padded with -1."""
-    vf = np.asarray(object_mesh.vertex_faces)  # (v, d) padded with -1
-    kind, a, b = features[:, 0], features[:, 1], features[:, 2]
-    out = np.full((len(features), vf.shape[1]), -1, dtype=np.int64)
-    at = kind == FACE
-    out[at, 0] = a[at]
-    at = kind == VERTEX
-    out[at] = vf[a[at]]
-    at = np.flatnonzero(kind == EDGE)
-    fa, fb = vf[a[at]], vf[b[at]]
-    shared = (fa[:, :, None] == fb[:, None, :]).any(axis=2) & (fa >= 0)
-    out[at] = np.where(shared, fa, -1)
-    return out
+    features = features_of(object_mesh, points, faces)
+    return _faces_around_rows(object_mesh, features[:, None, :])
 
 
 def _vertex_face_lists(object_mesh):
     """The faces around each vertex as CSR ``(start, faces)``: vertex ``v``'s are
-    ``faces[start[v] : start[v + 1]]``, ascending (``vertex_faces`` pads every vertex to the
-    largest valence, 94 on the refined 62k-face knight)."""
-    tris = np.asarray(object_mesh.faces, dtype=np.int64)
-    corner = tris.ravel()
-    order = np.lexsort((np.repeat(np.arange(len(tris)), 3), corner))
-    counts = np.bincount(corner, minlength=len(object_mesh.vertices))
-    start = np.concatenate([[0], np.cumsum(counts)])
-    return start, order // 3
+    ``faces[start[v] : start[v + 1]]``, ascending (trimesh's sparse vertex-face matrix;
+    ``vertex_faces`` pads every vertex to the largest valence, 94 on the refined 62k-face
+    knight)."""
+    incidence = object_mesh.faces_sparse.tocsr()
+    incidence.sort_indices()
+    return incidence.indptr.astype(np.int64), incidence.indices.astype(np.int64)
 
 
 def _gather(start, values, keys):
@@ -164,9 +147,10 @@ def _rows_of_pairs(n_rows, row, value, n_values):
 
 
 def _faces_around_rows(object_mesh, features) -> np.ndarray:
-    """The union of :func:`faces_around` over each row of a ``(f, k, 3)`` feature array,
-    ``(f, w) int`` ascending and padded with -1, computed from lists of the faces around each
-    vertex rather than arrays padded to the largest valence."""
+    """The faces around the features of each row of a ``(f, k, 3)`` feature array (a face
+    itself, the faces holding both ends of an edge, every face around a vertex), ``(f, w) int``
+    ascending and padded with -1, from lists of the faces around each vertex rather than
+    arrays padded to the largest valence."""
     f, k = features.shape[:2]
     n = len(object_mesh.faces)
     slots = features.reshape(-1, 3)
@@ -196,20 +180,6 @@ _INNER = (
     )
     / 6
 )
-
-
-def _unique_per_row(rows: np.ndarray) -> np.ndarray:
-    """Each row's distinct non-negative entries, ascending, padded with -1 to the widest."""
-    big = np.iinfo(np.int64).max
-    out = np.sort(np.where(rows < 0, big, rows), axis=1)
-    dup = np.zeros_like(out, dtype=bool)
-    dup[:, 1:] = out[:, 1:] == out[:, :-1]
-    out[dup] = big
-    out = np.sort(out, axis=1)
-    width = int((out < big).sum(axis=1).max()) if len(out) else 0
-    out = out[:, :width]
-    out[out == big] = -1
-    return out
 
 
 _PER_MESH = weakref.WeakKeyDictionary()
@@ -306,12 +276,7 @@ def contact_sets(
             verts[used], ov, of
         )
         verts, faces = verts[used], local.reshape(faces.shape)
-    edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    n_verts = len(verts)
-    # one integer key per edge (the rows' lexicographic order): 15 times np.unique(axis=0)'s speed
-    keys, inverse = np.unique(edges[:, 0] * n_verts + edges[:, 1], return_inverse=True)
-    unique = np.stack([keys // n_verts, keys % n_verts], axis=1)
-    inverse = inverse.reshape(-1, 3)
+    unique, inverse = unique_edges(faces, len(verts))
     tri = verts[faces]
     inner_points = np.einsum("sk,fkd->fsd", inner, tri).reshape(-1, 3)
     queries = np.vstack([verts[unique].mean(axis=1), tri.mean(axis=1), inner_points])

@@ -111,12 +111,17 @@ class ContactSurface:
     body: str | None = None
 
     @property
-    def input_mesh(self) -> trimesh.Trimesh:
-        """The mesh as loaded (the root of the chain of surfaces built on it)."""
+    def root(self) -> ContactSurface:
+        """The surface of the mesh as loaded (the root of the chain of surfaces built on it)."""
         root = self
         while root.base is not None:
             root = root.base
-        return root.mesh
+        return root
+
+    @property
+    def input_mesh(self) -> trimesh.Trimesh:
+        """The mesh as loaded."""
+        return self.root.mesh
 
     @property
     def physical(self) -> ContactSurface:

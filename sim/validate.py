@@ -272,10 +272,7 @@ def _reachable(result, surface, proximity, config):
     if surface.kind == "refined" and surface.source_faces is not None:
         # a refined face lies inside its input face: test the input mesh's faces (on the box's
         # certified surface, 3,422 instead of 56,458) and give each piece its face's answer
-        base = surface.base
-        while base.base is not None:
-            base = base.base
-        inner = reachable_faces(proximity, base, config.finger_radius, coverage="face")
+        inner = reachable_faces(proximity, surface.root, config.finger_radius, coverage="face")
         return inner[surface.source_faces] & surface.valid
     return reachable_faces(proximity, surface, config.finger_radius, coverage="face")
 

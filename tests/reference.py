@@ -139,3 +139,61 @@ def regions_by_components(surface, seeds, zone_normals, min_quality, membership=
         mine = label[np.searchsorted(keep, seed)]
         out.append(set(keep[label == mine].tolist()))
     return out
+
+
+def faces_around_padded(mesh, features):
+    """Faces around each feature row ``(kind, a, b)`` from trimesh's ``vertex_faces`` (padded
+    to the largest valence): a face itself, every face around a vertex, the faces around an
+    edge's first end that also lie around its second; ``(s, d)`` padded with -1."""
+    from icr.fingertip_field import EDGE, FACE, VERTEX
+
+    vf = np.asarray(mesh.vertex_faces)
+    out = np.full((len(features), vf.shape[1]), -1, dtype=np.int64)
+    for i, (kind, a, b) in enumerate(np.asarray(features).tolist()):
+        if kind == FACE:
+            out[i, 0] = a
+        elif kind == VERTEX:
+            out[i] = vf[a]
+        elif kind == EDGE:
+            both = sorted(set(vf[a][vf[a] >= 0].tolist()) & set(vf[b][vf[b] >= 0].tolist()))
+            out[i, : len(both)] = both
+    return out
+
+
+def coplanar_ring_loop(mesh, touched):
+    """Each row of faces with the faces sharing a vertex with one of them in its plane, face
+    by face in a loop over ``vertex_faces``; ascending, padded with -1."""
+    tris = np.asarray(mesh.faces)
+    vf = np.asarray(mesh.vertex_faces)
+    normals = np.asarray(mesh.face_normals)
+    rows = []
+    for row in np.asarray(touched):
+        ring = set()
+        for t in row[row >= 0].tolist():
+            ring.add(t)
+            for v in tris[t]:
+                for g in vf[v][vf[v] >= 0].tolist():
+                    if normals[g] @ normals[t] > 1 - 1e-12:
+                        ring.add(g)
+        rows.append(sorted(ring))
+    out = np.full((len(rows), max(map(len, rows), default=0)), -1, dtype=np.int64)
+    for k, ring in enumerate(rows):
+        out[k, : len(ring)] = ring
+    return out
+
+
+def flat_vertex_normals_padded(mesh):
+    """Inward normal of each vertex whose faces (``vertex_faces``, its first listed one's
+    normal) are coplanar and that is not on the border; NaN elsewhere."""
+    import trimesh
+
+    normals = -np.asarray(mesh.face_normals, dtype=float)
+    vf = np.asarray(mesh.vertex_faces)
+    out = np.full((len(vf), 3), np.nan)
+    edges = np.asarray(mesh.edges_sorted)
+    border = set(edges[trimesh.grouping.group_rows(edges, require_count=1)].ravel().tolist())
+    for v, row in enumerate(vf):
+        row = row[row >= 0]
+        if row.size and v not in border and (normals[row] @ normals[row[0]] > 1 - 1e-12).all():
+            out[v] = normals[row[0]]
+    return out

@@ -207,3 +207,42 @@ def test_splitting_nothing_keeps_a_fingertip_surface():
         np.testing.assert_array_equal(fine.touched, surface.touched)
         np.testing.assert_array_equal(fine.wrenches, surface.wrenches)
         np.testing.assert_array_equal(fine.generators(every), surface.generators(every))
+
+
+def test_face_lists_agree_with_trimeshs_padded_vertex_faces():
+    """The list-based unions of faces around features, coplanar rings and flat-vertex normals
+    equal slow references built on trimesh's padded ``vertex_faces`` (tests/reference.py), on
+    the refined knight (coplanar pieces, vertices of high valence) and the open sheet."""
+    from reference import coplanar_ring_loop, faces_around_padded, flat_vertex_normals_padded
+
+    from icr.fingertip_field import (
+        _coplanar_ring,
+        _faces_around_rows,
+        _flat_vertex_normals,
+        _unique_rows,
+    )
+
+    knight = icr.load_surface(MODELS / "knight.obj").refined(0.002).mesh
+    sheet = trimesh.Trimesh(
+        *trimesh.remesh.subdivide(
+            np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0.0]]),
+            np.array([[0, 1, 2], [1, 3, 2]]),
+        )
+    )
+    # the refined knight has vertices of far higher valence than most (the padded case)
+    assert np.bincount(np.asarray(knight.faces).ravel()).max() >= 12
+    rng = np.random.default_rng(5)
+    for mesh in (knight, sheet):
+        faces = rng.integers(0, len(mesh.faces), 400)
+        bary = rng.dirichlet(np.ones(3), 400)
+        bary[:150] = np.eye(3)[rng.integers(0, 3, 150)]  # at vertices
+        bary[150:300, rng.integers(0, 3)] = 0  # on edges
+        bary /= bary.sum(axis=1, keepdims=True)
+        points = np.einsum("nk,nkd->nd", bary, mesh.triangles[faces])
+        feats = _unique_rows(features_of(mesh, points, faces).reshape(100, 4, 3))
+        got = _faces_around_rows(mesh, feats)
+        ref = faces_around_padded(mesh, feats.reshape(-1, 3)).reshape(100, -1)
+        for g, r in zip(got, ref, strict=True):
+            assert g[g >= 0].tolist() == sorted(set(r[r >= 0].tolist()))
+        np.testing.assert_array_equal(_coplanar_ring(mesh, got), coplanar_ring_loop(mesh, got))
+        np.testing.assert_array_equal(_flat_vertex_normals(mesh), flat_vertex_normals_padded(mesh))
