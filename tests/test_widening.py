@@ -70,7 +70,7 @@ def test_aim_points_lie_in_their_regions(box_runs):
 
 def test_split_faces_keep_their_wrenches(box_surface):
     faces = np.arange(0, box_surface.n_faces, 7)
-    keep = faces[:5] + 1  # neighbours that would be bisected, kept whole-centred instead
+    keep = faces[:5] + 1  # faces that must keep a child of their centroid
     fine, parent, central = box_surface.subdivided(faces, levels=2, keep=keep)
     assert (np.bincount(parent, minlength=box_surface.n_faces)[faces] == 16).all()
     # no T-junctions: every edge has two faces, so regions cross from split to unsplit faces
