@@ -194,9 +194,18 @@ def run_pipeline(
             tolerances,
             keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
         )
+        timings["certification"] = time.perf_counter() - t0
+        searched_best = cert.aims.min_radius
+        if objective == "tolerance":  # zones fitted to the regions instead of the hull's
+            from .widening import fit_zones
+
+            t0 = time.perf_counter()
+            cert = fit_zones(
+                cert, keep=(*search.grasp.faces, *opt.grasp.faces), tolerances=tolerances
+            )
+            timings["zone_fit"] = time.perf_counter() - t0
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
-        timings["certification"] = time.perf_counter() - t0
     notes = list(surface.warnings)
     if surface.symmetry.near_symmetric(tolerances):
         notes.append(surface.symmetry.warning())
@@ -210,6 +219,7 @@ def run_pipeline(
         history["tolerance_m"] = list(widening.history)
         history["certified_tolerance_m"] = {
             "algorithm_2": _finite(reference.aims.min_radius),
+            "hull_zones": _finite(searched_best),
             "chosen": _finite(aims.min_radius),
         }
     patches = None

@@ -136,6 +136,15 @@ def grow_zone_regions(
     return out
 
 
+def zone_regions(surface, seeds, zone_normals, min_quality):
+    """Regions grown from ``seeds`` in the given zones with the whole-face test, or None when a
+    seed is not itself in its zone (a region's seed joins it untested)."""
+    for seed, normals in zip(seeds, zone_normals, strict=True):
+        if len(normals) and face_reach_of(surface, [seed], normals).min() < min_quality:
+            return None
+    return grow_zone_regions(surface, seeds, zone_normals, min_quality, membership="face")
+
+
 def compute_regions(
     surface: ContactSurface,
     grasp: Grasp,

@@ -44,7 +44,7 @@ from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .positioning import AimPoints, aim_points
 from .quality import face_quality, hull_facets
-from .regions import Regions, grow_zone_regions
+from .regions import Regions, face_reach_of, grow_zone_regions, zone_regions
 from .surface import ContactSurface
 
 _MAX_ROUNDS = 12
@@ -577,8 +577,6 @@ def refine_boundary(
     less than 1 % (on the box's flat faces, with point contacts, the first gives 7.13 -> 7.50 mm
     and the next ones nothing but faces). ``keep``: faces of the coarse surface whose centroid must
     stay a face's centroid (:attr:`Certified.central` maps them)."""
-    from .regions import compute_regions
-
     held_coarse = np.asarray(keep, dtype=np.int64)
     for _ in range(int(levels)):
         fine, g, regions, central = cert.surface, cert.grasp, cert.regions, cert.central
@@ -602,27 +600,70 @@ def refine_boundary(
         fine, _, step = fine.subdivided(ring, 1, keep=held[held >= 0])
         central = np.where(central >= 0, step[np.maximum(central, 0)], -1)
         g = Grasp(tuple(int(step[f]) for f in g.faces), g.quality, g.face_quality)
-        grown = compute_regions(
-            fine,
-            g,
-            coverage="face",
-            min_quality=regions.min_quality,
-            alpha=1.0,
-            tolerances=tolerances,
-        )
+        t0 = time.perf_counter()
+        grown = zone_regions(fine, g.faces, regions.zone_normals, regions.min_quality)
+        if grown is None:  # a seed's child left its zone: keep the coarser surface
+            break
         regions = Regions(
-            grown.faces,
-            grown.min_quality,
+            tuple(grown),
+            regions.min_quality,
             cert.regions.alpha,
             "face",
-            grown.zone_normals,
-            regions.seconds + grown.seconds,
+            regions.zone_normals,
+            regions.seconds + time.perf_counter() - t0,
         )
         finer = Certified(fine, g, regions, aim_points(fine, regions.faces), central)
         if not finer.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN):
             break  # the smallest tolerance no longer grows: keep the smaller surface
         cert = finer
     return cert
+
+
+def fit_zones(
+    cert: Certified,
+    *,
+    boundary_levels: int = BOUNDARY_LEVELS,
+    keep=(),
+    tolerances: Tolerances = DEFAULT_TOLERANCES,
+) -> Certified:
+    """Certified seven-finger regions widened in zones fitted to them (:mod:`icr.zone_fit`),
+    then their boundaries split again (:func:`refine_boundary`); ``cert`` itself when fitting
+    does not widen them. The grasp becomes the faces the fitted regions grew from (the
+    previous aim points' faces), with its quality and, as its face quality, the least reach of
+    its faces' contacts in their fitted zones (at least ``Q_r``). ``keep``: faces of the coarse
+    surface whose centroid must stay a face's centroid."""
+    from .quality import grasp_quality
+    from .zone_fit import widen_by_fitting
+
+    if len(cert.grasp.faces) != 7:
+        return cert
+    t0 = time.perf_counter()
+    q_r = cert.regions.min_quality
+    fitted = widen_by_fitting(cert.surface, cert.aims, q_r)
+    if fitted is None:
+        return cert
+    zones = tuple(fitted.fan.zones())
+    seeds = np.asarray(fitted.seeds, dtype=np.int64)
+    bound = min(
+        float(face_reach_of(cert.surface, [s], z).min()) for s, z in zip(seeds, zones, strict=True)
+    )
+    grasp = Grasp(
+        tuple(int(f) for f in seeds),
+        grasp_quality(cert.surface.wrenches[seeds], tolerances),
+        bound,
+    )
+    regions = Regions(
+        fitted.regions,
+        q_r,
+        cert.regions.alpha,
+        "face",
+        zones,
+        cert.regions.seconds + time.perf_counter() - t0,
+    )
+    out = Certified(cert.surface, grasp, regions, fitted.aims, cert.central)
+    if boundary_levels > 0:
+        out = refine_boundary(out, boundary_levels, keep=keep, tolerances=tolerances)
+    return out
 
 
 def certify_best(

@@ -1,0 +1,225 @@
+"""Search zones fitted to the regions: zone facets chosen for the regions, not the grasp's hull.
+
+Algorithm 3 bounds finger ``k``'s zone by the facets of the grasp's hull that contain ``w_k``
+(:mod:`icr.regions`). Its argument does not need those facets; seven unit vectors that
+positively span ``R^6`` serve as well:
+
+**Theorem.** Let ``a_1 .. a_7`` be unit vectors of ``R^6`` of rank 6 with ``sum lam_f a_f = 0``
+for some ``lam > 0``, and let the zone of finger ``k`` be
+``Z_k = {x : a_f . x >= Q_r for every f != k}``. Every grasp with ``w_k`` in ``Z_k`` for each
+``k`` has quality at least ``Q_r``.
+
+*Proof.* For a unit ``u``, write ``u = sum c_f a_f`` (the ``a_f`` span ``R^6``). Adding
+``t lam`` with ``t = -min_f c_f / lam_f`` leaves ``u`` unchanged, makes every coefficient
+non-negative and that of some finger ``k`` zero: ``u = sum_{f != k} mu_f a_f``, ``mu >= 0``,
+and ``sum mu_f >= |u| = 1`` (triangle inequality, ``|a_f| = 1``). So
+``u . w_k = sum mu_f a_f . w_k >= Q_r sum mu_f >= Q_r``: the support function of the grasp's
+hull is at least ``Q_r`` in every direction, so the hull holds the ball of radius ``Q_r``.
+
+The paper's zones are the case where the ``a_f`` are the facet normals of the grasp's own hull
+(facet ``f`` opposite finger ``f``). Freeing them lets a region grow where its zone was tight
+while another finger's slack pays for it. The best normal for facet ``f``, given every other
+region's contact wrenches, is the one whose least reach over them is largest: the direction of
+the point of their convex hull nearest the origin, and that least reach is the distance. It is
+a least-distance programme ``min |x|`` subject to ``G x >= 1`` (``a = x / |x|``, reach
+``1 / |x|``), which Lawson and Hanson reduce to non-negative least squares
+(:func:`scipy.optimize.nnls`).
+
+:func:`widen_by_fitting` uses this to widen certified regions: discs about the aim points are
+grown together while the normals fitted to them still reach ``Q_r``; the regions are then grown
+again in the fitted zones with the whole-face test (every contact of every face), their aim points
+measured, and the rounds repeat while the smallest tolerance grows.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import nnls
+
+from .positioning import AimPoints, aim_points
+from .regions import zone_regions
+
+_ROUNDS = 8  # fitting rounds, at most
+_ROUND_GAIN = 0.01  # a round gains when it raises the smallest tolerance by this fraction,
+_STALLS = 2  # ... and the rounds stop after this many that do not
+_BISECTIONS = 7  # steps of the disc radius search in each round
+_WORKING = 256  # points added at once to a least-distance programme's working set
+_SPAN_MARGIN = 1e-9  # least positive weight (of unit sum) of a positively spanning set
+
+
+@dataclass(frozen=True)
+class ZoneFan:
+    """Seven unit normals ``a_f`` (rows) of zone facets; finger ``k``'s zone is bounded by
+    every row but ``k``.
+
+    Attributes
+    ----------
+    normals : (7, 6) float
+    reach : (7,) float
+        Least reach of each normal over the wrenches it was fitted to.
+    """
+
+    normals: np.ndarray
+    reach: np.ndarray
+
+    def zones(self) -> list[np.ndarray]:
+        """Zone normals of each finger, ``(6, 6)`` each: every facet normal but its own."""
+        return [np.delete(self.normals, k, axis=0) for k in range(len(self.normals))]
+
+
+def max_margin_normal(points, hint=None) -> tuple[np.ndarray, float] | None:
+    """The unit ``a`` maximising ``min_i a . p_i`` over ``points (m, 6)``, and that minimum:
+    the direction to the point of ``CH(points)`` nearest the origin, and its distance. None
+    when the origin is in the hull (no direction reaches beyond 0).
+
+    Solved as ``min |x|`` subject to ``P x >= 1`` by NNLS (Lawson and Hanson's LDP), first on
+    the points least along ``hint`` (default: their mean direction), then with the points the
+    solution leaves shortest, until it leaves none short: the answer is measured over every point,
+    whatever the working set.
+    """
+    p = np.asarray(points, dtype=float)
+    if len(p) == 0:
+        raise ValueError("no points to separate from the origin")
+    along = p @ (p.mean(axis=0) if hint is None else np.asarray(hint, dtype=float))
+    inside = np.zeros(len(p), dtype=bool)
+    inside[np.argsort(along)[:_WORKING]] = True
+    while True:
+        x = _least_distance(p[inside])
+        if x is None:
+            return None
+        reach = p @ x
+        short = np.flatnonzero((reach < 1 - 1e-9) & ~inside)
+        if short.size == 0:
+            norm = float(np.linalg.norm(x))
+            return x / norm, float(reach.min()) / norm
+        inside[short[np.argsort(reach[short])[:_WORKING]]] = True
+
+
+def _least_distance(p) -> np.ndarray | None:
+    """``argmin |x|`` subject to ``p x >= 1``, or None when infeasible (Lawson-Hanson)."""
+    e = np.vstack([p.T, np.ones(len(p))])  # (7, m)
+    f = np.zeros(len(e))
+    f[-1] = 1.0
+    u, _ = nnls(e, f, maxiter=max(100, 20 * len(p)))
+    r = e @ u - f
+    if r[-1] > -1e-12:  # the residual is the whole of f: the origin is in the hull
+        return None
+    return -r[:-1] / r[-1]
+
+
+def spanning_weight(normals) -> float:
+    """The least weight of the positive dependency ``sum lam_f a_f = 0`` (``lam`` of unit sum)
+    of seven vectors of rank 6, positive exactly when they positively span ``R^6``; ``-inf``
+    when their rank is below 6."""
+    a = np.asarray(normals, dtype=float)
+    if a.shape != (7, 6):
+        raise ValueError(f"a zone fan has seven normals of R^6; got shape {a.shape}")
+    _, s, vt = np.linalg.svd(a.T)
+    if s[-1] <= 1e-10 * s[0]:
+        return -np.inf
+    lam = vt[-1]
+    lam = lam / lam.sum() if abs(lam.sum()) > 1e-15 else lam
+    return float(lam.min())
+
+
+def fit_fan(surface, regions, hint: ZoneFan | None = None) -> ZoneFan | None:
+    """The max-margin zone normals of seven regions (face index lists): normal ``f`` fitted to
+    the generators of every region but ``f`` (``hint``: a fan fitted to similar regions, whose
+    normals start the working sets). None when some normal reaches no further than 0 or the
+    seven do not positively span."""
+    gens = [surface.generators(np.asarray(r, dtype=np.int64)).reshape(-1, 6) for r in regions]
+    normals, reach = [], []
+    for f in range(len(gens)):
+        fit = max_margin_normal(
+            np.vstack([g for k, g in enumerate(gens) if k != f]),
+            None if hint is None else hint.normals[f],
+        )
+        if fit is None:
+            return None
+        normals.append(fit[0])
+        reach.append(fit[1])
+    fan = ZoneFan(np.array(normals), np.array(reach))
+    if spanning_weight(fan.normals) <= _SPAN_MARGIN:
+        return None
+    return fan
+
+
+def _discs(surface, aims: AimPoints):
+    """For each aim point, the least distance from it to each face's vertices."""
+    tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]  # (f, 3, 3)
+    return [np.linalg.norm(tri - p, axis=2).min(axis=1) for p in aims.points]
+
+
+def _disc(surface, seed: int, near: np.ndarray, radius: float) -> np.ndarray:
+    """Faces reached from ``seed`` over edge neighbours through valid faces with a vertex
+    within ``radius`` of the aim point."""
+    ok = (near <= radius) & surface.valid
+    seen = np.zeros(surface.n_faces, dtype=bool)
+    seen[seed] = True
+    rings = [np.array([seed])]
+    while rings[-1].size:
+        nxt = np.unique(surface.neighbours[rings[-1]].indices)
+        nxt = nxt[~seen[nxt]]
+        seen[nxt] = True
+        rings.append(nxt[ok[nxt]])
+    return np.concatenate(rings)
+
+
+@dataclass(frozen=True)
+class FittedRegions:
+    """Regions in fitted zones (:func:`widen_by_fitting`)."""
+
+    seeds: tuple[int, ...]
+    regions: tuple[tuple[int, ...], ...]
+    fan: ZoneFan
+    aims: AimPoints
+    rounds: int
+
+
+def widen_by_fitting(
+    surface, aims: AimPoints, min_quality: float, *, rounds: int = _ROUNDS
+) -> FittedRegions | None:
+    """Regions about ``aims`` (of regions already certified at ``min_quality``) widened in
+    fitted zones; None when no fitted zone beats them.
+
+    Each round: find by bisection the largest radius ``t`` such that the discs of radius ``t``
+    about the aim points (faces with a vertex within ``t``, connected to the aim point's face)
+    admit a positively spanning fan whose normals reach ``min_quality`` over every other disc;
+    grow the regions from the aim points' faces in that fan's zones (whole faces) and measure
+    them. A round is kept while it raises the smallest tolerance by more than 1 %.
+    """
+    start = aims.min_radius
+    if not np.isfinite(start) or start <= 0:
+        return None
+    best: FittedRegions | None = None
+    current, hint, stalled = aims, None, 0
+    for done in range(int(rounds)):
+        near = _discs(surface, current)
+        seeds = [int(f) for f in current.faces]
+        lo, hi, fan = 0.5 * current.min_radius, 2.5 * current.min_radius, None
+        for _ in range(_BISECTIONS):
+            t = 0.5 * (lo + hi)
+            discs = [_disc(surface, s, d, t) for s, d in zip(seeds, near, strict=True)]
+            trial = fit_fan(surface, discs, hint=fan or hint)
+            if trial is not None and trial.reach.min() >= min_quality:
+                lo, fan = t, trial
+            else:
+                hi = t
+        if fan is None:
+            break
+        hint = fan
+        regions = zone_regions(surface, seeds, fan.zones(), min_quality)
+        if regions is None:
+            break
+        measured = aim_points(surface, regions)
+        floor = best.aims.min_radius if best is not None else start
+        if measured.min_radius > floor:
+            best = FittedRegions(tuple(seeds), tuple(regions), fan, measured, done + 1)
+        if not measured.min_radius > floor * (1 + _ROUND_GAIN):
+            stalled += 1
+            if stalled == _STALLS:
+                break
+        current = measured  # the next round starts from where this one's aim points went
+    return best

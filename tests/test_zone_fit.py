@@ -1,0 +1,140 @@
+"""Zones fitted to the regions (icr.zone_fit): the max-margin normal against an optimality
+certificate from linear programming, the theorem itself on random fans, and the guarantee of
+fitted regions checked with qhull."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from reference import quality_qhull
+from scipy.optimize import linprog
+
+import icr
+from icr.quality import hull_facets
+from icr.zone_fit import ZoneFan, fit_fan, max_margin_normal, spanning_weight
+
+# qhull's facet offsets on order-one wrenches carry ~1e-15 rounding: far below any Q_r here
+QHULL_SLACK = 1e-12
+
+
+def _in_hull(points, q) -> bool:
+    """Whether q is a convex combination of points (a linear programme, not the NNLS)."""
+    n = len(points)
+    eq = np.vstack([np.asarray(points).T, np.ones(n)])
+    res = linprog(np.zeros(n), A_eq=eq, b_eq=np.append(q, 1.0), bounds=(0, None), method="highs")
+    return res.status == 0
+
+
+@pytest.mark.parametrize("n", [40, 300, 3000])  # 3000: more than one working set
+def test_max_margin_normal_is_optimal(n):
+    rng = np.random.default_rng(n)
+    points = rng.normal(size=(n, 6)) * 0.3 + rng.normal(size=6)
+    a, m = max_margin_normal(points)
+    assert abs(np.linalg.norm(a) - 1) < 1e-12
+    # feasible: no point reaches less than m along a
+    assert (points @ a).min() >= m - 1e-12
+    # optimal: m a is a point of the hull (to the programme's 1e-7 feasibility), so no unit
+    # direction reaches further than |m a| = m; and no point of the hull is nearer the origin
+    assert _in_hull(points, m * a)
+    assert not _in_hull(points, m * a * (1 - 1e-5))
+
+
+def test_no_margin_when_the_origin_is_in_the_hull():
+    points = np.random.default_rng(1).normal(size=(200, 6))
+    assert max_margin_normal(points) is None
+
+
+def test_spanning_weight_tells_positive_spanning():
+    rng = np.random.default_rng(2)
+    grasp = rng.normal(size=(7, 6))
+    grasp -= grasp.mean(axis=0)  # the origin inside the simplex: force closure
+    facets = hull_facets(grasp)
+    assert facets is not None and facets.quality > 0
+    assert spanning_weight(facets.normals) > 0
+    half = np.abs(rng.normal(size=(7, 6)))  # all in the positive orthant: a half-space
+    assert spanning_weight(half) < 0
+    flat = rng.normal(size=(7, 6))
+    flat[:, 5] = 0  # rank 5
+    assert spanning_weight(flat) == -np.inf
+
+
+def test_the_fitted_zone_theorem_on_random_fans():
+    """Any grasp with each wrench in its zone of a positively spanning fan keeps Q_r (qhull)."""
+    rng = np.random.default_rng(3)
+    checked = 0
+    while checked < 300:
+        normals = rng.normal(size=(7, 6))
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        if spanning_weight(normals) <= 0.02:
+            continue
+        fan = ZoneFan(normals, np.ones(7))
+        q_r = rng.uniform(0.05, 1.0)
+        grasp = []
+        for zone in fan.zones():  # x with zone @ x = q_r + s, s >= 0: a point of the zone
+            slack = rng.exponential(0.5, size=6) * (rng.random(6) < 0.7)
+            grasp.append(np.linalg.solve(zone, q_r + slack))
+        assert quality_qhull(np.array(grasp)) >= q_r * (1 - 1e-9)
+        checked += 1
+
+
+@pytest.fixture(scope="module")
+def ellipsoid_fitted(tmp_path_factory):
+    """A smooth 5 x 4 x 3 cm ellipsoid, point contacts: its regions are limited by their zones
+    (not by scan noise), so fitting them widens them."""
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.apply_scale([0.05, 0.04, 0.03])
+    path = tmp_path_factory.mktemp("ellipsoid") / "ellipsoid.obj"
+    mesh.export(path)
+    surface = icr.prepare_surface(icr.load_surface(path), coverage="face")
+    return icr.run_pipeline(
+        surface, alpha=0.5, seed=0, coverage="face", objective="tolerance", n_starts=1
+    )
+
+
+def test_fitted_zones_widen_the_ellipsoid(ellipsoid_fitted):
+    tol = ellipsoid_fitted.result.history["certified_tolerance_m"]
+    # the fit is kept only when it widens the hull zones' regions
+    assert tol["chosen"] > tol["hull_zones"] >= tol["algorithm_2"] > 0
+    assert ellipsoid_fitted.result.tolerance["min_m"] == tol["chosen"]
+
+
+def test_every_grasp_in_fitted_regions_keeps_q_r(ellipsoid_fitted):
+    p = ellipsoid_fitted
+    s, regions, q_r = p.surface, p.result.regions, p.result.min_quality
+    rng = np.random.default_rng(4)
+    n = 3000
+    fingers = []
+    for region in regions:  # anywhere on the region's faces, half at their corners
+        faces = np.asarray(region)[rng.integers(0, len(region), size=n)]
+        bary = rng.dirichlet(np.ones(3), size=n)
+        bary[: n // 2] = np.eye(3)[rng.integers(0, 3, size=n // 2)]
+        fingers.append(np.einsum("nk,nkd->nd", bary, s.vertex_wrenches[faces]))
+    w = np.stack(fingers, axis=1)
+    worst = min(quality_qhull(x) for x in w)
+    assert worst >= q_r - QHULL_SLACK, (worst, q_r)
+
+
+def test_fitted_zones_bound_their_regions(ellipsoid_fitted):
+    """The regions' zone normals positively span, and every corner of every region face is in
+    its finger's zone: the theorem's premises, checked directly."""
+    p = ellipsoid_fitted
+    zones = p.regions.zone_normals
+    normals = np.array([np.delete(np.arange(7), k) for k in range(7)])
+    # zone k holds every normal but k's: recover the seven, and check they are one fan
+    fan = np.empty((7, 6))
+    for k in range(7):
+        for j, f in enumerate(normals[k]):
+            fan[f] = zones[k][j]
+    for k in range(7):
+        np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
+    assert spanning_weight(fan) > 0
+    for k, region in enumerate(p.result.regions):
+        corners = p.surface.vertex_wrenches[np.asarray(region)].reshape(-1, 6)
+        assert (corners @ zones[k].T).min() >= p.result.min_quality
+
+
+def test_fit_fan_refuses_regions_around_the_origin(knight_surface):
+    # seven regions that are one and the same patch reach no direction beyond 0 on its far side
+    everything = np.flatnonzero(knight_surface.valid)
+    assert fit_fan(knight_surface, [everything] * 7) is None
