@@ -193,17 +193,9 @@ def run_pipeline(
             alpha,
             tolerances,
             keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
+            fit=objective == "tolerance",  # the widest in zones fitted to its regions
         )
         timings["certification"] = time.perf_counter() - t0
-        searched_best = cert.aims.min_radius
-        if objective == "tolerance":  # zones fitted to the regions instead of the hull's
-            from .widening import fit_zones
-
-            t0 = time.perf_counter()
-            cert = fit_zones(
-                cert, keep=(*search.grasp.faces, *opt.grasp.faces), tolerances=tolerances
-            )
-            timings["zone_fit"] = time.perf_counter() - t0
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
     notes = list(surface.warnings)
@@ -219,9 +211,10 @@ def run_pipeline(
         history["tolerance_m"] = list(widening.history)
         history["certified_tolerance_m"] = {
             "algorithm_2": _finite(reference.aims.min_radius),
-            "hull_zones": _finite(searched_best),
+            **({"hull_zones": _finite(cert.hull_tolerance)} if cert.zones == "fitted" else {}),
             "chosen": _finite(aims.min_radius),
         }
+        history["zones"] = cert.zones
     patches = None
     if surface.touched is not None:  # the object faces each region's fingertip touches
         t = surface.touched

@@ -110,18 +110,23 @@ def grow_zone_regions(
         A face is in a zone when every one of its generators (every contact on it) is, or when
         its centroid's wrench is.
     """
-    neighbours = surface.neighbours
+    table = surface.neighbour_table
     valid = surface.valid
     out = []
     for seed, normals in zip(seeds, zone_normals, strict=True):
         normals = np.asarray(normals, dtype=float)
         seen = np.zeros(surface.n_faces, dtype=bool)
         seen[seed] = True
+        stamp = np.zeros(surface.n_faces, dtype=np.int64)
         rings = [np.array([int(seed)])]
         frontier = rings[0]
         while frontier.size:
-            near = np.unique(neighbours[frontier].indices)
+            near = table[frontier].ravel()
+            near = near[near >= 0]
             near = near[~seen[near]]
+            # distinct (each face's last occurrence kept), then in index order
+            stamp[near] = np.arange(len(near))
+            near = np.sort(near[stamp[near] == np.arange(len(near))])
             seen[near] = True
             near = near[valid[near]]
             if near.size and len(normals):  # a finger on no facet: its zone is everything

@@ -273,6 +273,20 @@ class ContactSurface:
         return coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, cols)), shape=(n, n)).tocsr()
 
     @cached_property
+    def neighbour_table(self) -> np.ndarray:
+        """The edge neighbours of each face padded with -1, ``(n, w) int``, ``w`` the most
+        neighbours of one face (3 on a manifold mesh): for ring-by-ring growth without a sparse
+        row lookup per ring."""
+        g = self.neighbours
+        degree = np.diff(g.indptr)
+        width = int(degree.max()) if len(degree) else 0
+        table = np.full((self.n_faces, max(width, 1)), -1, dtype=np.int64)
+        rows = np.repeat(np.arange(self.n_faces), degree)
+        cols = np.arange(len(g.indices)) - np.repeat(g.indptr[:-1], degree)
+        table[rows, cols] = g.indices
+        return table
+
+    @cached_property
     def symmetry(self):
         """How far the object is from rotational symmetry, :class:`icr.symmetry.SymmetryReport`."""
         from .symmetry import assess_symmetry

@@ -35,7 +35,7 @@ so the zones shift with it.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -54,6 +54,7 @@ _SWAP_POOL = 4096  # random candidates it scores per improvement (a full scan co
 # on a 26k-face fingertip surface and found no better grasp on the box, knight and mug)
 _CERTIFIED = 3  # best grasps of the search measured exactly at the end
 BOUNDARY_LEVELS = 3  # further splits of the faces just outside certified regions, at most
+_PRE_FIT_LEVELS = 1  # boundary splits before the zones are fitted
 _LEVEL_GAIN = 0.01  # ... while each raises the smallest tolerance by more than this fraction
 
 
@@ -456,6 +457,8 @@ class Certified:
     regions: Regions
     aims: AimPoints
     central: np.ndarray
+    zones: str = "hull"  # "hull": the grasp's facets bound the zones; "fitted": icr.zone_fit
+    hull_tolerance: float = float("nan")  # with "fitted": the smallest tolerance before
 
     def moved(self, grasp: Grasp) -> Grasp:
         """Another grasp of the coarse surface on the refined one (the same points): its faces
@@ -612,7 +615,14 @@ def refine_boundary(
             regions.zone_normals,
             regions.seconds + time.perf_counter() - t0,
         )
-        finer = Certified(fine, g, regions, aim_points(fine, regions.faces), central)
+        finer = replace(
+            cert,
+            surface=fine,
+            grasp=g,
+            regions=regions,
+            aims=aim_points(fine, regions.faces),
+            central=central,
+        )
         if not finer.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN):
             break  # the smallest tolerance no longer grows: keep the smaller surface
         cert = finer
@@ -635,12 +645,14 @@ def fit_zones(
     from .quality import grasp_quality
     from .zone_fit import widen_by_fitting
 
-    if len(cert.grasp.faces) != 7:
-        return cert
     t0 = time.perf_counter()
     q_r = cert.regions.min_quality
-    fitted = widen_by_fitting(cert.surface, cert.aims, q_r)
+    fitted = None
+    if len(cert.grasp.faces) == 7:  # a fan of seven zones
+        fitted = widen_by_fitting(cert.surface, cert.aims, q_r)
     if fitted is None:
+        if boundary_levels > 0:
+            return refine_boundary(cert, boundary_levels, keep=keep, tolerances=tolerances)
         return cert
     zones = tuple(fitted.fan.zones())
     seeds = np.asarray(fitted.seeds, dtype=np.int64)
@@ -660,7 +672,9 @@ def fit_zones(
         zones,
         cert.regions.seconds + time.perf_counter() - t0,
     )
-    out = Certified(cert.surface, grasp, regions, fitted.aims, cert.central)
+    out = Certified(
+        cert.surface, grasp, regions, fitted.aims, cert.central, "fitted", cert.aims.min_radius
+    )
     if boundary_levels > 0:
         out = refine_boundary(out, boundary_levels, keep=keep, tolerances=tolerances)
     return out
@@ -677,6 +691,7 @@ def certify_best(
     *,
     boundary_levels: int = BOUNDARY_LEVELS,
     keep=(),
+    fit: bool = False,
 ):
     """:func:`certify_regions` of ``reference`` and of each of ``others``, then
     :func:`refine_boundary` of the widest and of ``reference``'s: ``(widest, reference's)``.
@@ -709,6 +724,14 @@ def certify_best(
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
+    if fit:  # the widest in fitted zones (its boundary split after), or the reference
+        pre = refine_boundary(best, _PRE_FIT_LEVELS, keep=keep, tolerances=tolerances)
+        widest = fit_zones(pre, boundary_levels=boundary_levels, keep=keep, tolerances=tolerances)
+        if levels == 0 or boundary_levels == 0:
+            refined = first
+        else:
+            refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
+        return (widest if widest.aims.min_radius > refined.aims.min_radius else refined), refined
     if levels == 0 or boundary_levels == 0:
         return best, first
     # the boundary splits cost more than the rest of the certification: only for the widest

@@ -44,7 +44,7 @@ from .regions import zone_regions
 _ROUNDS = 8  # fitting rounds, at most
 _ROUND_GAIN = 0.01  # a round gains when it raises the smallest tolerance by this fraction,
 _STALLS = 2  # ... and the rounds stop after this many that do not
-_BISECTIONS = 7  # steps of the disc radius search in each round
+_BISECTIONS = 6  # steps of the disc radius search in each round
 _WORKING = 256  # points added at once to a least-distance programme's working set
 _SPAN_MARGIN = 1e-9  # least positive weight (of unit sum) of a positively spanning set
 
@@ -84,7 +84,7 @@ def max_margin_normal(points, hint=None) -> tuple[np.ndarray, float] | None:
         raise ValueError("no points to separate from the origin")
     along = p @ (p.mean(axis=0) if hint is None else np.asarray(hint, dtype=float))
     inside = np.zeros(len(p), dtype=bool)
-    inside[np.argsort(along)[:_WORKING]] = True
+    inside[_least(along, _WORKING)] = True
     while True:
         x = _least_distance(p[inside])
         if x is None:
@@ -94,7 +94,14 @@ def max_margin_normal(points, hint=None) -> tuple[np.ndarray, float] | None:
         if short.size == 0:
             norm = float(np.linalg.norm(x))
             return x / norm, float(reach.min()) / norm
-        inside[short[np.argsort(reach[short])[:_WORKING]]] = True
+        inside[short[_least(reach[short], _WORKING)]] = True
+
+
+def _least(values, k):
+    """Indices of the ``k`` smallest ``values`` (all of them when fewer), in no order."""
+    if len(values) <= k:
+        return np.arange(len(values))
+    return np.argpartition(values, k)[:k]
 
 
 def _least_distance(p) -> np.ndarray | None:
@@ -146,25 +153,36 @@ def fit_fan(surface, regions, hint: ZoneFan | None = None) -> ZoneFan | None:
     return fan
 
 
-def _discs(surface, aims: AimPoints):
-    """For each aim point, the least distance from it to each face's vertices."""
+def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
+    """For every face, the least radius ``t`` whose disc about ``point`` holds it: a disc is the
+    faces reached from ``seed`` over edge neighbours through valid faces with a vertex within
+    ``t`` of ``point``, so this is the least over paths from the seed of the largest such distance
+    along the path (a bottleneck path). ``inf`` beyond ``limit``.
+
+    Relaxed over all faces at once until nothing changes: ``r = max(near, min(r, r of the
+    neighbours))``; each pass carries the radii one ring further."""
     tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]  # (f, 3, 3)
-    return [np.linalg.norm(tri - p, axis=2).min(axis=1) for p in aims.points]
-
-
-def _disc(surface, seed: int, near: np.ndarray, radius: float) -> np.ndarray:
-    """Faces reached from ``seed`` over edge neighbours through valid faces with a vertex
-    within ``radius`` of the aim point."""
-    ok = (near <= radius) & surface.valid
-    seen = np.zeros(surface.n_faces, dtype=bool)
-    seen[seed] = True
-    rings = [np.array([seed])]
-    while rings[-1].size:
-        nxt = np.unique(surface.neighbours[rings[-1]].indices)
-        nxt = nxt[~seen[nxt]]
-        seen[nxt] = True
-        rings.append(nxt[ok[nxt]])
-    return np.concatenate(rings)
+    near = np.linalg.norm(tri - np.asarray(point), axis=2).min(axis=1)
+    sub = np.flatnonzero((near <= limit) & surface.valid)
+    radius = np.full(surface.n_faces, np.inf)
+    if not (near[seed] <= limit and surface.valid[seed]):
+        radius[seed] = near[seed]
+        return radius
+    graph = surface.neighbours[sub][:, sub].tocsr()
+    rows = np.flatnonzero(np.diff(graph.indptr) > 0)
+    starts = graph.indptr[rows]
+    local = np.full(len(sub), np.inf)
+    local[np.searchsorted(sub, seed)] = near[seed]
+    floor = near[sub]
+    while True:
+        best = np.full(len(sub), np.inf)
+        best[rows] = np.minimum.reduceat(local[graph.indices], starts)
+        new = np.minimum(local, np.maximum(floor, best))
+        if np.array_equal(new, local):
+            break
+        local = new
+    radius[sub] = local
+    return radius
 
 
 @dataclass(frozen=True)
@@ -196,12 +214,12 @@ def widen_by_fitting(
     best: FittedRegions | None = None
     current, hint, stalled = aims, None, 0
     for done in range(int(rounds)):
-        near = _discs(surface, current)
         seeds = [int(f) for f in current.faces]
         lo, hi, fan = 0.5 * current.min_radius, 2.5 * current.min_radius, None
+        radii = [_disc_radii(surface, s, p, hi) for s, p in zip(seeds, current.points, strict=True)]
         for _ in range(_BISECTIONS):
             t = 0.5 * (lo + hi)
-            discs = [_disc(surface, s, d, t) for s, d in zip(seeds, near, strict=True)]
+            discs = [np.flatnonzero(r <= t) for r in radii]
             trial = fit_fan(surface, discs, hint=fan or hint)
             if trial is not None and trial.reach.min() >= min_quality:
                 lo, fan = t, trial

@@ -94,8 +94,11 @@ def ellipsoid_fitted(tmp_path_factory):
 
 def test_fitted_zones_widen_the_ellipsoid(ellipsoid_fitted):
     tol = ellipsoid_fitted.result.history["certified_tolerance_m"]
-    # the fit is kept only when it widens the hull zones' regions
-    assert tol["chosen"] > tol["hull_zones"] >= tol["algorithm_2"] > 0
+    # the fit is kept only when it widens the hull zones' regions, and never narrower than
+    # Algorithm 2's grasp
+    assert ellipsoid_fitted.result.history["zones"] == "fitted"
+    assert tol["chosen"] > tol["hull_zones"] > 0
+    assert tol["chosen"] >= tol["algorithm_2"] > 0
     assert ellipsoid_fitted.result.tolerance["min_m"] == tol["chosen"]
 
 
