@@ -260,6 +260,10 @@ def run_pipeline(
         aim_points=None if aims is None else tuple(tuple(float(x) for x in p) for p in aims.points),
         optimal_grasp=optimal if objective == "tolerance" else None,
         contact_patches=patches,
+        zone_normals=tuple(
+            tuple(tuple(float(x) for x in a) for a in np.asarray(z)) for z in final.zone_normals
+        )
+        or None,
         analysed=surface if surface.kind != "mesh" else None,
     )
     return Pipeline(surface, search, opt, final, result, widening, searched)

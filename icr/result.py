@@ -82,6 +82,13 @@ class IcrResult:
         any point ``x`` of region ``i``'s faces touches the object at its nearest point ``p``
         (on one of these faces), and the wrench ``(n, (x - c) x n / lambda)`` with
         ``n = (p - x) / |p - x|`` lies in zone ``i``.
+    zone_normals : tuple or None
+        The zone of each region: ``zone_normals[i]`` is a list of unit normals ``a`` (6 floats
+        each), and every contact wrench ``w`` of region ``i`` has ``a . w >= min_quality``
+        for each of them. With ``history["zones"] == "fitted"`` the seven regions' zones are
+        one fan: seven distinct normals that positively span ``R^6``, region ``i``'s zone
+        bounded by all but the ``i``-th (:mod:`icr.zone_fit`); otherwise they are the facet
+        normals of the grasp's hull that contain its contact ``i`` (Algorithm 3).
     """
 
     mesh: dict
@@ -108,6 +115,7 @@ class IcrResult:
     aim_points: tuple | None = None
     optimal_grasp: Grasp | None = None
     contact_patches: tuple | None = None
+    zone_normals: tuple | None = None
     analysed: object | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -158,6 +166,8 @@ class IcrResult:
         for key in ("contact_patches",):
             if getattr(self, key) is not None:
                 d[key] = [list(r) for r in getattr(self, key)]
+        if self.zone_normals is not None:
+            d["zone_normals"] = [[list(a) for a in z] for z in self.zone_normals]
         d["warnings"] = list(self.warnings)
         d["summary"] = {
             "improvement_factor": self.improvement_factor,
@@ -263,7 +273,7 @@ def load_result(path) -> IcrResult:
             grasp=_grasp(d["grasp"]),
             min_quality=float(d["min_quality"]),
             regions=tuple(tuple(int(f) for f in r) for r in d["regions"]),
-            history={k: list(v) for k, v in d["history"].items()},
+            history={k: list(v) if isinstance(v, list) else v for k, v in d["history"].items()},
             iterations=dict(d.get("iterations", {})),
             timings_s=dict(d["timings_s"]),
             warnings=tuple(d.get("warnings", ())),
@@ -279,6 +289,9 @@ def load_result(path) -> IcrResult:
             contact_patches=None
             if d.get("contact_patches") is None
             else tuple(tuple(int(x) for x in r) for r in d["contact_patches"]),
+            zone_normals=None
+            if d.get("zone_normals") is None
+            else tuple(tuple(tuple(float(x) for x in a) for a in z) for z in d["zone_normals"]),
         )
     except (TypeError, KeyError, ValueError) as exc:
         raise ResultFileError(f"{path} has a malformed field ({exc})") from None

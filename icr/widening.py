@@ -26,6 +26,10 @@ checked exactly, as Algorithm 3 checks any grasp. The search:
    the widest is kept (:func:`certify_best`), never narrower than Algorithm 2's, and its
    regions are grown further by splitting the faces just outside them
    (:func:`refine_boundary`).
+5. Its zones are then fitted to its regions (:func:`fit_zones`, :mod:`icr.zone_fit`): seven
+   normals that positively span ``R^6`` bound the seven zones in place of the hull's facets,
+   so that a region whose zone was tight grows on the slack of the others; the regions are
+   grown again in them and their boundaries split again. Kept when it widens them.
 
 Moving a contact into the middle of its region moves it away from the zone's boundary, where
 the slack of the grasp's facets is largest; the new hull's facets pass through that contact,

@@ -141,3 +141,30 @@ def test_fit_fan_refuses_regions_around_the_origin(knight_surface):
     # seven regions that are one and the same patch reach no direction beyond 0 on its far side
     everything = np.flatnonzero(knight_surface.valid)
     assert fit_fan(knight_surface, [everything] * 7) is None
+
+
+def test_fitted_result_checks_from_its_files(ellipsoid_fitted, tmp_path):
+    """From the result file and the analysed surface it names alone (trimesh and scipy, no icr):
+    the seven zone normals positively span R^6, and every corner wrench of every region face
+    reaches Q_r along each normal of its zone."""
+    import json
+
+    path = ellipsoid_fitted.save(tmp_path / "ellipsoid.json")
+    d = json.loads(path.read_text())
+    assert d["history"]["zones"] == "fitted"
+    zones = [np.array(z) for z in d["zone_normals"]]
+    fan = np.unique(np.vstack(zones).round(15), axis=0)
+    assert len(fan) == 7 and all(len(z) == 6 for z in zones)
+    # positively spanning: some lam >= 1 (any positive scale) with sum lam_f a_f = 0
+    res = linprog(np.zeros(7), A_eq=fan.T, b_eq=np.zeros(6), bounds=(1, None), method="highs")
+    assert res.status == 0
+    mesh = trimesh.load(tmp_path / d["surface"]["path"], process=False)
+    c, lam = np.array(d["reference_point"]), d["torque_length"]
+    q_r = d["min_quality"]
+    for region, zone in zip(d["regions"], zones, strict=True):
+        faces = np.asarray(region)
+        n = -np.asarray(mesh.face_normals)[faces]  # inward contact normals
+        for corner in range(3):
+            p = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[faces, corner]]
+            w = np.hstack([n, np.cross(p - c, n) / lam])
+            assert (w @ zone.T).min() >= q_r - 1e-12
