@@ -58,7 +58,8 @@ _SWAP_POOL = 4096  # random candidates it scores per improvement (a full scan co
 # on a 26k-face fingertip surface and found no better grasp on the box, knight and mug)
 _CERTIFIED = 3  # best grasps of the search measured exactly at the end
 BOUNDARY_LEVELS = 3  # further splits of the faces just outside certified regions, at most
-_PRE_FIT_LEVELS = 1  # boundary splits before the zones are fitted
+_PRE_FIT_LEVELS = 1  # boundary splits of each certified grasp's regions before fitting
+_FIT_FINALS = 2  # the widest fitted regions whose boundaries are then split further
 _LEVEL_GAIN = 0.01  # ... while each raises the smallest tolerance by more than this fraction
 
 
@@ -703,6 +704,8 @@ def certify_best(
 
     ``reference`` (Algorithm 2's grasp) must certify: a :class:`RegionError` from it is
     raised; the others are skipped when their faces do not keep ``min_quality`` once split.
+    ``fit``: every certified grasp's zones are fitted to its regions (:func:`fit_zones`) and the
+    widest of those, or the reference's, is returned.
     """
     from .errors import RegionError
 
@@ -728,19 +731,33 @@ def certify_best(
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
-    if fit:  # the widest in fitted zones (its boundary split after), or the reference
-        pre = refine_boundary(best, _PRE_FIT_LEVELS, keep=keep, tolerances=tolerances)
-        widest = fit_zones(pre, boundary_levels=boundary_levels, keep=keep, tolerances=tolerances)
-        if levels == 0 or boundary_levels == 0:
-            refined = first
-        else:
-            refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
-        return (widest if widest.aims.min_radius > refined.aims.min_radius else refined), refined
+    if levels == 0 or boundary_levels == 0:
+        refined = first
+    else:
+        refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
+    if fit:
+        # which grasp widens most in fitted zones is not the one widest in its hull's zones
+        # (on the YCB mustard bottle Algorithm 2's own grasp, the narrowest, gave the widest):
+        # each is fitted once its boundary is split once, and the widest few split further
+        fitted = []
+        for c in found:
+            if isinstance(c, RegionError):
+                continue
+            pre = c
+            if levels > 0 and boundary_levels > 0:
+                pre = refine_boundary(c, _PRE_FIT_LEVELS, keep=keep, tolerances=tolerances)
+            fitted.append(fit_zones(pre, boundary_levels=0, keep=keep, tolerances=tolerances))
+        fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
+        widest = refined
+        for c in fitted[:_FIT_FINALS]:
+            c = refine_boundary(c, boundary_levels, keep=keep, tolerances=tolerances)
+            if c.aims.min_radius > widest.aims.min_radius:
+                widest = c
+        return widest, refined
     if levels == 0 or boundary_levels == 0:
         return best, first
     # the boundary splits cost more than the rest of the certification: only for the widest
     # and for the reference (whose tolerance the result compares the widest with)
-    refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
     if best is not first:
         best = refine_boundary(best, boundary_levels, keep=keep, tolerances=tolerances)
         if refined.aims.min_radius > best.aims.min_radius:
