@@ -23,6 +23,8 @@ import trimesh
 from scipy.optimize import nnls
 from scipy.spatial import cKDTree
 
+import icr
+
 from .config import SimConfig
 
 # contacts are detected this fraction of the finger radius before touching, so that the
@@ -202,7 +204,11 @@ def build_scene(
     config : SimConfig
         Resolved (:meth:`SimConfig.resolved`: finger radius and mass set).
     wrenches : (k, 6) float, optional
-        Scaled contact wrenches for the preload; computed from the points if not given.
+        Scaled contact wrenches for the preload; by default those of ``points`` and
+        ``normals``, the directions the fingers push along. (Not the contact faces' normals: a
+        fingertip touching an object's edge or vertex pushes along neither face's normal, and a
+        preload balanced for the faces' normals left the knight's fingertips pushing off
+        balance, two fingers with no preload at all.)
     visual : bool
         Also add the whole mesh as a visual geom (for the MJCF export and viewers); it plays
         no part in the dynamics.
@@ -211,7 +217,9 @@ def build_scene(
     r = float(config.finger_radius)
     k = len(points)
     if wrenches is None:
-        wrenches = surface.wrenches_at(points, faces)
+        wrenches = icr.contact_wrenches(
+            points, normals, surface.reference_point, surface.torque_length
+        )
     preload, residual = preload_forces(wrenches, config.grip_force)
 
     spec = mujoco.MjSpec()

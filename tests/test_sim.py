@@ -65,6 +65,23 @@ def _trials(surface, points, normals, faces, config, magnitude):
     return scene, *sim.run_trials(scene, dirs, magnitude, surface.torque_length, config, datas)
 
 
+def test_preloads_balance_the_directions_the_fingers_push_along():
+    """A fingertip on an object's edge or vertex pushes along neither face's normal: the
+    preloads must balance the wrenches along the fingers' own directions (exactly, for a
+    force-closure grasp), not those of the faces touched."""
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    tilted = normals + 0.1 * np.random.default_rng(0).normal(size=normals.shape)
+    tilted /= np.linalg.norm(tilted, axis=1, keepdims=True)
+    w = icr.contact_wrenches(points, tilted, surface.reference_point, surface.torque_length)
+    assert icr.grasp_quality(w) > 0
+    config = sim.resolve_config(FAST, surface)
+    centres = points - config.finger_radius * tilted
+    scene = sim.build_scene(surface, points, tilted, centres, faces, config)
+    net = np.linalg.norm(w.T @ scene.preload) / config.grip_force
+    assert net < 1e-9 and scene.balance_residual < 1e-9, (net, scene.balance_residual)
+
+
 def test_hand_built_form_closure_holds_in_every_direction():
     surface = _cube_surface()
     points, normals, faces = _cube_grasp(surface)
