@@ -731,31 +731,34 @@ def certify_best(
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
-    if levels == 0 or boundary_levels == 0:
-        refined = first
-    else:
-        refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
+    splits = levels > 0 and boundary_levels > 0
     if fit:
         # which grasp widens most in fitted zones is not the one widest in its hull's zones
         # (on the YCB mustard bottle Algorithm 2's own grasp, the narrowest, gave the widest):
         # each is fitted once its boundary is split once, and the widest few split further
-        fitted = []
+        pre_levels = min(_PRE_FIT_LEVELS, boundary_levels) if splits else 0
+        fitted, refined = [], first
         for c in found:
             if isinstance(c, RegionError):
                 continue
-            pre = c
-            if levels > 0 and boundary_levels > 0:
-                pre = refine_boundary(c, _PRE_FIT_LEVELS, keep=keep, tolerances=tolerances)
+            pre = refine_boundary(c, pre_levels, keep=keep, tolerances=tolerances)
+            if c is first:  # the reference's own splits go on from there
+                refined = refine_boundary(
+                    pre, boundary_levels - pre_levels, keep=keep, tolerances=tolerances
+                )
             fitted.append(fit_zones(pre, boundary_levels=0, keep=keep, tolerances=tolerances))
         fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
         widest = refined
         for c in fitted[:_FIT_FINALS]:
+            # three further splits, not two: the fitted regions' boundaries are new (on the
+            # banana two gave 2.28 mm, three 2.52)
             c = refine_boundary(c, boundary_levels, keep=keep, tolerances=tolerances)
             if c.aims.min_radius > widest.aims.min_radius:
                 widest = c
         return widest, refined
-    if levels == 0 or boundary_levels == 0:
+    if not splits:
         return best, first
+    refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
     # the boundary splits cost more than the rest of the certification: only for the widest
     # and for the reference (whose tolerance the result compares the widest with)
     if best is not first:
