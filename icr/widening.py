@@ -438,7 +438,7 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 2, seed=0, levels: i
         q_r = float(alpha) * q
         wide = widen_regions(surface, starts, q_r, rng=gen)
         best, ref = certify_best(
-            surface, grasp, wide.ranked, q_r, levels, alpha, DEFAULT_TOLERANCES
+            surface, grasp, wide.ranked, q_r, levels, alpha, DEFAULT_TOLERANCES, fit=True
         )
         plain, widest = ref.aims.min_radius, best.aims.min_radius
         rows.append(

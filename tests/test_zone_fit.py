@@ -168,3 +168,18 @@ def test_fitted_result_checks_from_its_files(ellipsoid_fitted, tmp_path):
             p = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[faces, corner]]
             w = np.hstack([n, np.cross(p - c, n) / lam])
             assert (w @ zone.T).min() >= q_r - 1e-12
+
+
+def test_tradeoff_fits_zones_and_never_narrows(ellipsoid_fitted):
+    """The trade-off's tolerance objective is the pipeline's (fitted zones): at the pipeline's own
+    alpha and starts it finds at least Algorithm 2's tolerance, and at each alpha no less."""
+    from icr.widening import tolerance_tradeoff
+
+    rows = tolerance_tradeoff(ellipsoid_fitted, alphas=[0.5, 0.25], n_starts=0)
+    assert [r["alpha"] for r in rows] == [0.5, 0.25]
+    for row in rows:
+        assert row["tolerance_m"] >= row["quality_tolerance_m"] > 0
+    # the trade-off reports the objective the pipeline runs: at alpha 0.5 fitted zones gave
+    # 1.66x Algorithm 2's tolerance here, the hull's zones of the same search 1.11x (deterministic)
+    assert rows[0]["tolerance_m"] > 1.3 * rows[0]["quality_tolerance_m"]
+    assert rows[0]["min_quality"] == pytest.approx(ellipsoid_fitted.result.min_quality, rel=1e-12)
