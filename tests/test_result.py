@@ -125,17 +125,25 @@ def test_bad_result_files(tmp_path):
         icr.load_result(bad)
 
 
-def test_fingertip_result_checkable_from_its_files(tmp_path):
+@pytest.mark.parametrize("objective", ["quality", "tolerance"])
+def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
     """A fingertip result names its surface of centres and the object as analysed: with trimesh
     and qhull alone, a grasp of seven fingertips centred anywhere on the regions (a third at
     region face corners), each touching the object at its nearest point (found by brute force
     over every object triangle), keeps Q_r; and the regions' contact patches hold the object
-    faces those fingertips touch."""
+    faces those fingertips touch. The tolerance objective's regions are those of fitted zones."""
     result = icr.compute_icr(
-        MODELS / "box.obj", alpha=0.5, seed=0, coverage="face", finger_radius=0.008
+        MODELS / "box.obj",
+        alpha=0.5,
+        seed=0,
+        coverage="face",
+        finger_radius=0.008,
+        objective=objective,
+        n_starts=0,
     )
     path = result.save(tmp_path / "box.json")
     d = json.loads(path.read_text())
+    assert d["history"].get("zones", "hull") == ("fitted" if objective == "tolerance" else "hull")
     assert d["surface"]["kind"] == "fingertip" and d["surface"]["finger_radius_m"] == 0.008
     analysed = trimesh.load(path.parent / d["surface"]["path"], force="mesh")
     assert len(analysed.faces) == d["surface"]["n_faces"]
