@@ -157,7 +157,8 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
     """For every face, the least radius ``t`` whose disc about ``point`` holds it: a disc is the
     faces reached from ``seed`` over edge neighbours through valid faces with a vertex within
     ``t`` of ``point``, so this is the least over paths from the seed of the largest such distance
-    along the path (a bottleneck path). ``inf`` beyond ``limit``.
+    along the path (a bottleneck path); 0 for the seed, which every disc holds. ``inf`` beyond
+    ``limit``.
 
     Relaxed over all faces at once until nothing changes: ``r = max(near, min(r, r of the
     neighbours))``; each pass carries the radii one ring further."""
@@ -165,14 +166,14 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
     near = np.linalg.norm(tri - np.asarray(point), axis=2).min(axis=1)
     sub = np.flatnonzero((near <= limit) & surface.valid)
     radius = np.full(surface.n_faces, np.inf)
+    radius[seed] = 0.0  # a disc always holds its aim point's face
     if not (near[seed] <= limit and surface.valid[seed]):
-        radius[seed] = near[seed]
         return radius
     graph = surface.neighbours[sub][:, sub].tocsr()
     rows = np.flatnonzero(np.diff(graph.indptr) > 0)
     starts = graph.indptr[rows]
     local = np.full(len(sub), np.inf)
-    local[np.searchsorted(sub, seed)] = near[seed]
+    local[np.searchsorted(sub, seed)] = 0.0
     floor = near[sub]
     while True:
         best = np.full(len(sub), np.inf)

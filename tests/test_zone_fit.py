@@ -183,3 +183,25 @@ def test_tradeoff_fits_zones_and_never_narrows(ellipsoid_fitted):
     # 1.66x Algorithm 2's tolerance here, the hull's zones of the same search 1.11x (deterministic)
     assert rows[0]["tolerance_m"] > 1.3 * rows[0]["quality_tolerance_m"]
     assert rows[0]["min_quality"] == pytest.approx(ellipsoid_fitted.result.min_quality, rel=1e-12)
+
+
+def test_disc_radii_match_growing_each_disc(knight_surface):
+    """The bottleneck radii against their definition: for each radius t, the faces reached from
+    the seed over edge neighbours through valid faces with a vertex within t (the seed always)."""
+    from icr.zone_fit import _disc_radii
+
+    s = knight_surface
+    seed = int(np.flatnonzero(s.valid)[100])
+    point = s.mesh.triangles[seed].mean(axis=0)
+    radii = _disc_radii(s, seed, point, limit=0.02)
+    near = np.linalg.norm(s.mesh.triangles - point, axis=2).min(axis=1)
+    for t in (0.002, 0.005, 0.01, 0.02):
+        ok = (near <= t) & s.valid
+        reached, frontier = {seed}, [seed]
+        while frontier:  # plain breadth-first search, one face at a time
+            f = frontier.pop()
+            for g in s.neighbours[f].indices:
+                if ok[g] and g not in reached:
+                    reached.add(int(g))
+                    frontier.append(int(g))
+        assert set(np.flatnonzero(radii <= t).tolist()) == reached
