@@ -634,30 +634,21 @@ def refine_boundary(
     return cert
 
 
-def fit_zones(
-    cert: Certified,
-    *,
-    boundary_levels: int = BOUNDARY_LEVELS,
-    keep=(),
-    tolerances: Tolerances = DEFAULT_TOLERANCES,
-) -> Certified:
-    """Certified seven-finger regions widened in zones fitted to them (:mod:`icr.zone_fit`),
-    then their boundaries split again (:func:`refine_boundary`); ``cert`` itself when fitting
-    does not widen them. The grasp becomes the faces the fitted regions grew from (the
-    previous aim points' faces), with its quality and, as its face quality, the least reach of
-    its faces' contacts in their fitted zones (at least ``Q_r``). ``keep``: faces of the coarse
-    surface whose centroid must stay a face's centroid."""
+def fit_zones(cert: Certified, tolerances: Tolerances = DEFAULT_TOLERANCES) -> Certified:
+    """Certified seven-finger regions widened in zones fitted to them (:mod:`icr.zone_fit`), on
+    the same surface; ``cert`` itself when fitting does not widen them. The grasp becomes the
+    faces the fitted regions grew from (the previous aim points' faces), with its quality and,
+    as its face quality, the least reach of its faces' contacts in their fitted zones (at least
+    ``Q_r``)."""
     from .quality import grasp_quality
     from .zone_fit import widen_by_fitting
 
     t0 = time.perf_counter()
     q_r = cert.regions.min_quality
-    fitted = None
-    if len(cert.grasp.faces) == 7:  # a fan of seven zones
-        fitted = widen_by_fitting(cert.surface, cert.aims, q_r)
+    if len(cert.grasp.faces) != 7:  # a fan has seven zones
+        return cert
+    fitted = widen_by_fitting(cert.surface, cert.aims, q_r)
     if fitted is None:
-        if boundary_levels > 0:
-            return refine_boundary(cert, boundary_levels, keep=keep, tolerances=tolerances)
         return cert
     zones = tuple(fitted.fan.zones())
     seeds = np.asarray(fitted.seeds, dtype=np.int64)
@@ -677,12 +668,9 @@ def fit_zones(
         zones,
         cert.regions.seconds + time.perf_counter() - t0,
     )
-    out = Certified(
+    return Certified(
         cert.surface, grasp, regions, fitted.aims, cert.central, "fitted", cert.aims.min_radius
     )
-    if boundary_levels > 0:
-        out = refine_boundary(out, boundary_levels, keep=keep, tolerances=tolerances)
-    return out
 
 
 def certify_best(
@@ -746,7 +734,7 @@ def certify_best(
                 refined = refine_boundary(
                     pre, boundary_levels - pre_levels, keep=keep, tolerances=tolerances
                 )
-            fitted.append(fit_zones(pre, boundary_levels=0, keep=keep, tolerances=tolerances))
+            fitted.append(fit_zones(pre, tolerances))
         fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
         widest = refined
         for c in fitted[:_FIT_FINALS]:

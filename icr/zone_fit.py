@@ -194,7 +194,6 @@ class FittedRegions:
     regions: tuple[tuple[int, ...], ...]
     fan: ZoneFan
     aims: AimPoints
-    rounds: int
 
 
 def widen_by_fitting(
@@ -214,7 +213,7 @@ def widen_by_fitting(
         return None
     best: FittedRegions | None = None
     current, hint, stalled = aims, None, 0
-    for done in range(int(rounds)):
+    for _ in range(int(rounds)):
         seeds = [int(f) for f in current.faces]
         lo, hi, fan = 0.5 * current.min_radius, 2.5 * current.min_radius, None
         radii = [_disc_radii(surface, s, p, hi) for s, p in zip(seeds, current.points, strict=True)]
@@ -235,7 +234,7 @@ def widen_by_fitting(
         measured = aim_points(surface, regions)
         floor = best.aims.min_radius if best is not None else start
         if measured.min_radius > floor:
-            best = FittedRegions(tuple(seeds), tuple(regions), fan, measured, done + 1)
+            best = FittedRegions(tuple(seeds), tuple(regions), fan, measured)
         if not measured.min_radius > floor * (1 + _ROUND_GAIN):
             stalled += 1
             if stalled == _STALLS:

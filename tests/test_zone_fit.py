@@ -123,12 +123,9 @@ def test_fitted_zones_bound_their_regions(ellipsoid_fitted):
     its finger's zone: the theorem's premises, checked directly."""
     p = ellipsoid_fitted
     zones = p.regions.zone_normals
-    normals = np.array([np.delete(np.arange(7), k) for k in range(7)])
-    # zone k holds every normal but k's: recover the seven, and check they are one fan
-    fan = np.empty((7, 6))
-    for k in range(7):
-        for j, f in enumerate(normals[k]):
-            fan[f] = zones[k][j]
+    # zone k holds every normal but k's: zone 0 has normals 1..6, zone 1 starts with normal 0;
+    # recover the seven, and check every zone is that fan less its own normal
+    fan = np.vstack([zones[1][:1], zones[0]])
     for k in range(7):
         np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
     assert spanning_weight(fan) > 0
