@@ -194,6 +194,28 @@ def _per_mesh(object_mesh, build):
     return tables[build]
 
 
+def _closest_points(object_mesh, points):
+    """The object face nearest each point and the nearest point on it, ``(faces, points)``,
+    from one libigl AABB tree per mesh (building it took 35-40 ms of every query on the
+    44k-face refined mug, 30 times per certification)."""
+    ov = np.asarray(object_mesh.vertices, dtype=np.float64)
+    of = np.asarray(object_mesh.faces, dtype=np.int64)
+    tree = _per_mesh(object_mesh, _build_tree)
+    _, faces, near = tree.squared_distance(ov, of, np.asarray(points, dtype=np.float64))
+    return np.asarray(faces, dtype=np.int64), near
+
+
+def _build_tree(object_mesh):
+    import igl
+
+    tree = igl.AABB()
+    tree.init(
+        np.asarray(object_mesh.vertices, dtype=np.float64),
+        np.asarray(object_mesh.faces, dtype=np.int64),
+    )
+    return tree
+
+
 def _coplanar_neighbours(object_mesh):
     """For each object face, the faces sharing a vertex with it in its plane (itself among
     them), as CSR ``(start, faces)``, ascending."""
@@ -264,23 +286,17 @@ def contact_sets(
     -------
     ContactSets
     """
-    import igl
-
     verts = np.asarray(vertices, dtype=float)
     faces = np.asarray(faces, dtype=np.int64)
-    ov = np.asarray(object_mesh.vertices, dtype=np.float64)
-    of = np.asarray(object_mesh.faces, dtype=np.int64)
     if vertex_contacts is None:  # only the vertices of the given faces
         used, local = np.unique(faces, return_inverse=True)
-        _, vertex_contact_faces, vertex_contacts = igl.point_mesh_squared_distance(
-            verts[used], ov, of
-        )
+        vertex_contact_faces, vertex_contacts = _closest_points(object_mesh, verts[used])
         verts, faces = verts[used], local.reshape(faces.shape)
     unique, inverse = unique_edges(faces, len(verts))
     tri = verts[faces]
     inner_points = np.einsum("sk,fkd->fsd", inner, tri).reshape(-1, 3)
     queries = np.vstack([verts[unique].mean(axis=1), tri.mean(axis=1), inner_points])
-    _, which, near = igl.point_mesh_squared_distance(queries, ov, of)
+    which, near = _closest_points(object_mesh, queries)
     m = len(unique)
     feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
     feat_query = features_of(object_mesh, near, which)
