@@ -28,8 +28,14 @@ import icr
 from .config import SimConfig
 
 # contacts are detected this fraction of the finger radius before touching, so that the
-# initial state already has them
-_MARGIN = 0.05
+# initial state already has them; they push only once touching. (A contact ``margin`` is an
+# inflation of the surface, not a detection distance: with margin 5 % of the radius and no
+# gap, every knight fingertip started 0.22 mm inside its inflated surface and pushed with
+# 3-6 times its preload, 28-40 N in all for a 10 N grip and as much for 1 N, off balance.)
+_DETECT = 0.05
+# MuJoCo 3.9 redefined margin and gap: margin inflates, gap adds detection beyond it; before,
+# margin was the detection distance and margin - gap the force distance
+_NEW_MARGIN_GAP = tuple(int(x) for x in mujoco.__version__.split(".")[:2]) >= (3, 9)
 # solimp: stiff, nearly constant impedance (d0, dwidth, width as a fraction of the radius)
 _SOLIMP = (0.99, 0.99, 0.01)
 # faces count as one convex piece when no vertex lies more than this fraction of the finger
@@ -86,6 +92,26 @@ def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
     f, _ = nnls(a, b, maxiter=1000)
     f *= grip_force / f.sum()
     return f, float(np.linalg.norm(w.T @ f) / grip_force)
+
+
+def contact_compliance(model: mujoco.MjModel, config: SimConfig, k: int) -> np.ndarray:
+    """Static compliance (m/N) of each finger's contact in MuJoCo's soft-contact model.
+
+    At rest a contact of impedance ``d`` and reference stiffness ``K = 1 / (d^2 tc^2 zeta^2)``
+    (solref ``(tc, zeta)``) sinks ``R f / (d K)`` under a normal force ``f``, with the
+    regulariser ``R = (1 - d) / d * A`` and ``A`` the sum of the two bodies' translational
+    inverse weights (MuJoCo's approximate diagonal of the contact's inverse inertia). On the
+    knight (16 g) that is 2.3e4 N/m per contact, on the lemon (35 g) 4.5e4 N/m, as stiff as
+    the fingers' actuators (5e4 N/m): in series with them, a target ``preload / kp`` beyond
+    the surface pushed with only 32 % (knight) and 47 % (lemon) of the preload, so the
+    perturbation, sized on the grip force, unloaded fingers. The targets add this sink.
+    """
+    d = _SOLIMP[0]  # solimp d0 = dmax: constant impedance
+    stiffness = 1.0 / (d**2 * config.contact_timeconst**2 * config.contact_dampratio**2)
+    inv = model.body_invweight0[:, 0]
+    obj = model.body("object").id
+    a = np.array([inv[obj] + inv[model.body(f"finger{i}").id] for i in range(k)])
+    return (1 - d) * a / (d**2 * stiffness)
 
 
 def resolve_config(config: SimConfig, surface, min_quality: float | None = None) -> SimConfig:
@@ -323,10 +349,11 @@ def build_scene(
                 condim=1,
                 solref=solref,
                 solimp=solimp,
-                margin=_MARGIN * r,
+                margin=0.0 if _NEW_MARGIN_GAP else _DETECT * r,
+                gap=_DETECT * r,
             )
     model = spec.compile()
-    ctrl = preload / config.finger_kp
+    ctrl = preload * (1 / config.finger_kp + contact_compliance(model, config, k))
     return Scene(
         spec=spec,
         model=model,

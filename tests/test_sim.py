@@ -65,6 +65,29 @@ def _trials(surface, points, normals, faces, config, magnitude):
     return scene, *sim.run_trials(scene, dirs, magnitude, surface.torque_length, config, datas)
 
 
+@pytest.mark.parametrize("density", [10.0, 1000.0])
+def test_fingers_push_with_their_preloads(density):
+    """At rest every finger presses with its preload: the detection band before touching
+    pushes nothing (a contact margin would inflate the surface and press every fingertip by
+    kp times it), and the targets include the soft contact's own sink, which on a light object
+    is as compliant as the actuator (a 10 g cube: the fingers pushed with half their preloads
+    before)."""
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    config = sim.resolve_config(dataclasses.replace(FAST, density=density), surface)
+    placement = sim.ObjectProximity(surface.mesh).place(points, normals, config.finger_radius)
+    scene = sim.build_scene(surface, points, normals, placement.centres, faces, config)
+    model, data = scene.model, mujoco.MjData(scene.model)
+    mujoco.mj_forward(model, data)
+    assert data.ncon >= 7  # detected at the start, touching but not pushing:
+    assert np.abs(data.efc_force).max(initial=0.0) < 1e-4 * scene.preload.min()
+    for _ in range(round(0.1 / config.timestep)):
+        data.ctrl[:] = scene.ctrl
+        mujoco.mj_step(model, data)
+    np.testing.assert_allclose(data.sensordata, scene.preload, rtol=0.02)
+    assert np.linalg.norm(data.qpos[:3]) < 1e-6  # balanced: the object stays put
+
+
 def test_preloads_balance_the_directions_the_fingers_push_along():
     """A fingertip on an object's edge or vertex pushes along neither face's normal: the
     preloads must balance the wrenches along the fingers' own directions (exactly, for a
