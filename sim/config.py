@@ -8,6 +8,27 @@ import numpy as np
 
 from icr.errors import ParameterError, check_range
 
+CONTACT_IMPEDANCE = 0.99
+"""MuJoCo ``solimp`` impedance of every finger contact (``d0 = dmax``: constant, stiff)."""
+MAX_GRIP = 10.0
+"""N: the default grip force never exceeds this (:attr:`SimConfig.grip_force`)."""
+RIGID_RATIO = 200.0
+"""The default grip force is the contact stiffness times the finger radius over this
+(:attr:`SimConfig.grip_force`)."""
+
+
+def contact_compliance(inverse_weight, timeconst: float, dampratio: float):
+    """Static compliance (m/N) of a MuJoCo soft contact of constant impedance ``d``
+    (:data:`CONTACT_IMPEDANCE`) and ``solref (timeconst, dampratio)``: at rest it sinks
+    ``R f / (d K)`` under a normal force ``f``, with reference stiffness
+    ``K = 1 / (d^2 tc^2 zeta^2)`` and regulariser ``R = (1 - d) / d * A``, ``A`` the sum of the
+    two bodies' translational inverse weights (``inverse_weight``, 1/kg; MuJoCo's approximate
+    diagonal of the contact's inverse inertia). Measured penetrations matched it within 1 %.
+    The stiffness scales with the masses, not with the force."""
+    d = CONTACT_IMPEDANCE
+    stiffness = 1.0 / (d**2 * timeconst**2 * dampratio**2)
+    return (1 - d) * np.asarray(inverse_weight, dtype=float) / (d**2 * stiffness)
+
 
 @dataclass(frozen=True)
 class SimConfig:
@@ -32,8 +53,18 @@ class SimConfig:
         escape, so the step stays at 1 ms.
     finger_damping_ratio : float
         Damping of the actuator relative to critical for the finger mass.
-    grip_force : float, N
-        Total of the fingers' preload forces.
+    grip_force : float or None, N
+        Total of the fingers' preload forces; ``None``: the contact stiffness times the finger
+        radius over :data:`RIGID_RATIO` (200), at most :data:`MAX_GRIP` (10 N), or 10 N with
+        gravity (whose weight the grip must carry). The guarantee is a rigid-body,
+        first-order property, and in a rigid quasi-static model every force scales with the
+        grip (the perturbation is ``beta * Q_r * grip_force``), so the grip's only effect is
+        how far the soft contacts are from the rigid limit: a preload ``f`` on a curved
+        contact adds a destabilising stiffness of about ``f / r`` against MuJoCo's contact
+        stiffness, which scales with the object's mass. On the robosuite lemon (35 g, 4.3 mm
+        tips, a weak axis about its length) 30 of 50 ICR grasps held at 10 N (stiffness times
+        radius over grip 19) and 50 of 50 at 1 N (194); the 16 g knight's at 10 N (10) all
+        held but turned up to 1.2 degrees, 0.45 at 1 N. Heavy objects keep 10 N.
     density : float, kg/m^3
         Density of the object (mass and inertia from the mesh).
     gravity : bool
@@ -72,7 +103,7 @@ class SimConfig:
     finger_mass: float | None = None
     finger_kp: float = 5.0e4
     finger_damping_ratio: float = 1.0
-    grip_force: float = 10.0
+    grip_force: float | None = None
     density: float = 1000.0
     gravity: bool = False
     timestep: float = 0.001
@@ -89,9 +120,17 @@ class SimConfig:
             check_range("finger_radius", self.finger_radius, low=0, low_open=True, high=1.0)
         if self.finger_mass is not None:
             check_range("finger_mass", self.finger_mass, low=0, low_open=True, high=1e6)
+        if self.grip_force is not None:
+            check_range(
+                "grip_force",
+                self.grip_force,
+                low=0,
+                low_open=True,
+                high=float("inf"),
+                high_open=True,
+            )
         for name in (
             "finger_kp",
-            "grip_force",
             "density",
             "timestep",
             "contact_timeconst",
@@ -133,10 +172,22 @@ class SimConfig:
         mass = self.finger_mass
         if mass is None:
             mass = max(self.finger_kp * self.timestep**2, 0.5 * float(object_mass))
+        grip = self.grip_force
+        if grip is None:
+            grip = MAX_GRIP
+            if not self.gravity:
+                stiffness = 1.0 / float(
+                    contact_compliance(
+                        1.0 / float(object_mass) + 1.0 / mass,
+                        self.contact_timeconst,
+                        self.contact_dampratio,
+                    )
+                )
+                grip = min(MAX_GRIP, stiffness * radius / RIGID_RATIO)
         hold = self.hold_time
         if hold is None:
             hold = HOLD_FLOOR
-            force = self.beta * (min_quality or 0.0) * self.grip_force  # N, along a force axis
+            force = self.beta * (min_quality or 0.0) * grip  # N, along a force axis
             if force > 0:  # time for an unresisted perturbation to pass a threshold
                 drift = np.sqrt(2 * self.max_translation * torque_length * object_mass / force)
                 if object_inertia:
@@ -145,7 +196,11 @@ class SimConfig:
                     drift = max(drift, turn)
                 hold = max(hold, 3 * float(drift))
         return replace(
-            self, finger_radius=float(radius), finger_mass=float(mass), hold_time=float(hold)
+            self,
+            finger_radius=float(radius),
+            finger_mass=float(mass),
+            grip_force=float(grip),
+            hold_time=float(hold),
         )
 
     def patch_radius(self, torque_length: float) -> float:

@@ -25,7 +25,8 @@ from scipy.spatial import cKDTree
 
 import icr
 
-from .config import SimConfig
+from .config import CONTACT_IMPEDANCE, SimConfig
+from .config import contact_compliance as contact_compliance_of
 
 # contacts are detected this fraction of the finger radius before touching, so that the
 # initial state already has them; they push only once touching. (A contact ``margin`` is an
@@ -37,7 +38,7 @@ _DETECT = 0.05
 # margin was the detection distance and margin - gap the force distance
 _NEW_MARGIN_GAP = tuple(int(x) for x in mujoco.__version__.split(".")[:2]) >= (3, 9)
 # solimp: stiff, nearly constant impedance (d0, dwidth, width as a fraction of the radius)
-_SOLIMP = (0.99, 0.99, 0.01)
+_SOLIMP = (CONTACT_IMPEDANCE, CONTACT_IMPEDANCE, 0.01)
 # faces count as one convex piece when no vertex lies more than this fraction of the finger
 # radius outside a face's plane: the piece then misplaces the surface by at most that much
 _CONVEX_TOL = 1e-4
@@ -95,23 +96,18 @@ def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
 
 
 def contact_compliance(model: mujoco.MjModel, config: SimConfig, k: int) -> np.ndarray:
-    """Static compliance (m/N) of each finger's contact in MuJoCo's soft-contact model.
+    """Static compliance (m/N) of each finger's contact in MuJoCo's soft-contact model
+    (:func:`sim.config.contact_compliance`, with the model's own inverse weights).
 
-    At rest a contact of impedance ``d`` and reference stiffness ``K = 1 / (d^2 tc^2 zeta^2)``
-    (solref ``(tc, zeta)``) sinks ``R f / (d K)`` under a normal force ``f``, with the
-    regulariser ``R = (1 - d) / d * A`` and ``A`` the sum of the two bodies' translational
-    inverse weights (MuJoCo's approximate diagonal of the contact's inverse inertia). On the
-    knight (16 g) that is 2.3e4 N/m per contact, on the lemon (35 g) 4.5e4 N/m, as stiff as
-    the fingers' actuators (5e4 N/m): in series with them, a target ``preload / kp`` beyond
-    the surface pushed with only 32 % (knight) and 47 % (lemon) of the preload, so the
+    On the knight (16 g) the contacts are 2.3e4 N/m stiff, on the lemon (35 g) 4.5e4 N/m, as
+    stiff as the fingers' actuators (5e4 N/m): in series with them, a target ``preload / kp``
+    beyond the surface pushed with only 32 % (knight) and 47 % (lemon) of the preload, so the
     perturbation, sized on the grip force, unloaded fingers. The targets add this sink.
     """
-    d = _SOLIMP[0]  # solimp d0 = dmax: constant impedance
-    stiffness = 1.0 / (d**2 * config.contact_timeconst**2 * config.contact_dampratio**2)
     inv = model.body_invweight0[:, 0]
     obj = model.body("object").id
     a = np.array([inv[obj] + inv[model.body(f"finger{i}").id] for i in range(k)])
-    return (1 - d) * a / (d**2 * stiffness)
+    return contact_compliance_of(a, config.contact_timeconst, config.contact_dampratio)
 
 
 def resolve_config(config: SimConfig, surface, min_quality: float | None = None) -> SimConfig:

@@ -28,7 +28,8 @@ CUBE_CONTACTS = [
     ((0.5, -0.5, -1), (0, 0, 1)),
     ((0.5, 0.5, 1), (0, 0, -1)),
 ]
-FAST = sim.SimConfig(n_directions=12, hold_time=0.1)
+# an explicit grip: these tests size their perturbations on it
+FAST = sim.SimConfig(n_directions=12, hold_time=0.1, grip_force=10.0)
 
 
 def _cube_surface():
@@ -86,6 +87,26 @@ def test_fingers_push_with_their_preloads(density):
         mujoco.mj_step(model, data)
     np.testing.assert_allclose(data.sensordata, scene.preload, rtol=0.02)
     assert np.linalg.norm(data.qpos[:3]) < 1e-6  # balanced: the object stays put
+
+
+@pytest.mark.parametrize("density", [10.0, 1000.0, 1e5])
+def test_default_grip_keeps_the_soft_contacts_near_the_rigid_limit(density):
+    """The default grip is MuJoCo's own contact stiffness in the compiled scene times the finger
+    radius over RIGID_RATIO (the preload's destabilising stiffness, about preload / radius, a
+    small fraction of the contacts'), at most 10 N (a 100 kg cube); with gravity 10 N."""
+    surface = _cube_surface()
+    points, normals, faces = _cube_grasp(surface)
+    config = sim.resolve_config(sim.SimConfig(density=density), surface)
+    placement = sim.ObjectProximity(surface.mesh).place(points, normals, config.finger_radius)
+    scene = sim.build_scene(surface, points, normals, placement.centres, faces, config)
+    stiffness = 1.0 / sim.scene.contact_compliance(scene.model, config, len(faces))
+    expected = min(sim.config.MAX_GRIP, stiffness.min() * config.finger_radius / 200.0)
+    assert config.grip_force == pytest.approx(expected, rel=1e-9)
+    assert (config.grip_force < 10.0) == (density < 1e5)
+    heavy = sim.resolve_config(sim.SimConfig(density=density, gravity=True), surface)
+    assert heavy.grip_force == 10.0
+    given = sim.resolve_config(sim.SimConfig(density=density, grip_force=3.0), surface)
+    assert given.grip_force == 3.0
 
 
 def test_preloads_balance_the_directions_the_fingers_push_along():

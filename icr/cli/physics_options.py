@@ -34,7 +34,13 @@ def add_sim_options(p, *, workers_help="processes testing grasps in parallel (de
         help="fingertip radius in metres (run: 8 mm or 6%% of the diagonal if smaller; "
         "validate: the result's, or 2%% of the torque length for point-contact results)",
     )
-    p.add_argument("--grip-force", type=float, default=None, help="total preload in newtons")
+    p.add_argument(
+        "--grip-force",
+        type=float,
+        default=None,
+        help="total preload in newtons (default: the contact stiffness times the finger radius "
+        "over 200, at most 10 N; 10 N with --gravity)",
+    )
     p.add_argument(
         "--beta",
         type=float,
