@@ -3,9 +3,10 @@
 A trial ramps the grip up and lets it settle (the preloads balance exactly for a force-closure
 grasp), then applies one perturbation wrench at the object's centre of mass through
 ``xfrc_applied`` for ``hold_time``. The object is held when its centre of mass moves less than
-``max_translation * torque_length``, it turns less than ``max_rotation_deg`` (or it comes to
-rest within twice those, deflected by the load: :data:`SETTLED_REACH`), every finger keeps
-touching through the hold, and the simulation stayed stable.
+``max_translation * torque_length`` and it turns less than ``max_rotation_deg``, or it comes to
+rest within twice those, deflected by the load, with every finger touching through the hold
+(:data:`SETTLED_REACH`); and the simulation stayed stable. Whether every finger kept touching
+is recorded either way (``contacts_kept``).
 
 A trial is *unstable* when MuJoCo met NaN, infinite or huge accelerations: it then resets the
 state to the model's, where the object sits at its start pose and would look held. A reset shows
@@ -274,7 +275,11 @@ def run_trials(
         & (trans < SETTLED_REACH * config.max_translation * torque_length)
         & (rot < SETTLED_REACH * config.max_rotation_deg)
     )
-    held = (within | deflected) & touching & ~unstable
+    # a finger may lift off under the load while the object stays within the thresholds: the
+    # compliant fingers share the load by their stiffness, not as the guarantee's non-negative
+    # forces would (on the YCB drill, fingers pushing with exactly their preloads, 130 of 200
+    # ICR grasps lifted a finger in some direction and moved at most 1e-5 of the torque length)
+    held = (within | (deflected & touching)) & ~unstable
     results = [
         TrialResult(
             k, float(trans[k]), float(rot[k]), bool(touching[k]), bool(held[k]), bool(unstable[k])

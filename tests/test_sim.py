@@ -139,15 +139,26 @@ def test_hand_built_form_closure_holds_in_every_direction():
 
 
 def test_removing_a_finger_lets_the_object_escape():
+    """Six of the cube's seven contacts are not force closure: the object escapes in some
+    directions, and the only trials held are loads the six can push back (non-negative forces
+    along their normals balance the load: a finger may lift off, the object still held)."""
+    from scipy.optimize import nnls
+
     surface = _cube_surface()
     full = _cube_grasp(surface)
     q = icr.grasp_quality(surface.wrenches_at(full[0], full[2]))
     magnitude = FAST.beta * q * FAST.grip_force
+    dirs = sim.direction_set(FAST.n_directions, np.random.default_rng(0))
     for drop in (0, 4):
         points, normals, faces = _cube_grasp(surface, drop=drop)
         scene, trials, _ = _trials(surface, points, normals, faces, FAST, magnitude)
         assert scene.balance_residual > 1e-3  # six contacts cannot balance their preloads
-        assert not any(t.held for t in trials)
+        assert not all(t.held for t in trials)
+        w = icr.contact_wrenches(points, normals, surface.reference_point, surface.torque_length)
+        for t in trials:
+            if t.held:  # the fingers' wrenches balance the load with forces >= 0
+                _, residual = nnls(w.T, -dirs[t.direction])
+                assert residual < 1e-9, (drop, t.direction, residual)
 
 
 def test_a_grasp_deflected_past_the_thresholds_that_comes_to_rest_is_held():
@@ -299,10 +310,13 @@ def test_validation_repeats_for_a_seed_in_one_or_two_processes():
     # the regions index the box refined for face coverage, which the result carries
     result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, coverage="face", seed=1)
     assert result.surface["kind"] == "refined"
+    # the default hold (three times the time an unresisted load takes to pass a threshold):
+    # the 4.5 kg box, not force closure, stays under the thresholds for 0.1 s
+    config = dataclasses.replace(FAST, hold_time=None)
     runs = [
         sim.validate(
             result,
-            config=FAST,
+            config=config,
             n_samples=2,
             n_controls=2,
             seed=3,
