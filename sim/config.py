@@ -23,8 +23,8 @@ def contact_compliance(inverse_weight, timeconst: float, dampratio: float):
     ``R f / (d K)`` under a normal force ``f``, with reference stiffness
     ``K = 1 / (d^2 tc^2 zeta^2)`` and regulariser ``R = (1 - d) / d * A``, ``A`` the sum of the
     two bodies' translational inverse weights (``inverse_weight``, 1/kg; MuJoCo's approximate
-    diagonal of the contact's inverse inertia). Measured penetrations matched it within 1 %.
-    The stiffness scales with the masses, not with the force."""
+    diagonal of the contact's inverse inertia). The stiffness scales with the masses, not with
+    the force."""
     d = CONTACT_IMPEDANCE
     stiffness = 1.0 / (d**2 * timeconst**2 * dampratio**2)
     return (1 - d) * np.asarray(inverse_weight, dtype=float) / (d**2 * stiffness)
@@ -63,8 +63,9 @@ class SimConfig:
         contact adds a destabilising stiffness of about ``f / r`` against MuJoCo's contact
         stiffness, which scales with the object's mass. On the robosuite lemon (35 g, 4.3 mm
         tips, a weak axis about its length) 30 of 50 ICR grasps held at 10 N (stiffness times
-        radius over grip 19) and 50 of 50 at 1 N (194); the 16 g knight's at 10 N (10) all
-        held but turned up to 1.2 degrees, 0.45 at 1 N. Heavy objects keep 10 N.
+        radius over grip 14), 50 of 50 at 1 N (140) and at the default 0.70 N; the 16 g
+        knight's at 10 N (8) all held but turned up to 1.2 degrees, 0.34 at the default
+        0.42 N. Heavy objects keep 10 N (the drill: 0.58 kg, 200).
     density : float, kg/m^3
         Density of the object (mass and inertia from the mesh).
     gravity : bool

@@ -99,10 +99,11 @@ def contact_compliance(model: mujoco.MjModel, config: SimConfig, k: int) -> np.n
     """Static compliance (m/N) of each finger's contact in MuJoCo's soft-contact model
     (:func:`sim.config.contact_compliance`, with the model's own inverse weights).
 
-    On the knight (16 g) the contacts are 2.3e4 N/m stiff, on the lemon (35 g) 4.5e4 N/m, as
-    stiff as the fingers' actuators (5e4 N/m): in series with them, a target ``preload / kp``
-    beyond the surface pushed with only 32 % (knight) and 47 % (lemon) of the preload, so the
-    perturbation, sized on the grip force, unloaded fingers. The targets add this sink.
+    On the knight (16 g, 50 g fingers) the contacts are 1.9e4 N/m stiff, on the lemon (35 g)
+    3.2e4 N/m, as stiff as the fingers' actuators (5e4 N/m): in series with them, a target
+    ``preload / kp`` beyond the surface pushed with only 32 % (knight) and 47 % (lemon) of the
+    preload (measured), so the perturbation, sized on the grip force, unloaded fingers. The
+    targets add this sink (the fingers then push with their preloads within 2 %: tested).
     """
     inv = model.body_invweight0[:, 0]
     obj = model.body("object").id
