@@ -585,84 +585,53 @@ def refine_boundary(
     less than 1 % (on the box's flat faces, with point contacts, the first gives 7.13 -> 7.50 mm
     and the next ones nothing but faces). ``keep``: faces of the coarse surface whose centroid must
     stay a face's centroid (:attr:`Certified.central` maps them)."""
+    held_coarse = np.asarray(keep, dtype=np.int64)
     for _ in range(int(levels)):
-        (finer,) = _split_rings([cert], keep)
-        if finer is cert:
+        fine, g, regions, central = cert.surface, cert.grasp, cert.regions, cert.central
+        inside = np.zeros(fine.n_faces, dtype=bool)
+        inside[np.concatenate([np.asarray(r, dtype=np.int64) for r in regions.faces])] = True
+        rings = []
+        for region, normals in zip(regions.faces, regions.zone_normals, strict=True):
+            here = np.zeros(fine.n_faces, dtype=bool)
+            here[np.asarray(region, dtype=np.int64)] = True
+            ring = np.flatnonzero(((fine.neighbours @ here.astype(np.int8)) > 0) & ~inside)
+            # only faces with a contact in the zone (a generator, or the centroid's) can have
+            # children that pass; the others are left whole
+            gen = fine.generators(ring) @ normals.T  # (k, g, m)
+            some = (gen >= regions.min_quality).all(axis=2).any(axis=1)
+            some |= (fine.wrenches[ring] @ normals.T >= regions.min_quality).all(axis=1)
+            rings.append(ring[some & fine.valid[ring]])
+        ring = np.unique(np.concatenate(rings))
+        if ring.size == 0:
             break
-        cert = finer
-    return cert
-
-
-def _split_rings(certs, keep=()) -> list:
-    """One boundary split (:func:`refine_boundary`) of several certified grasps' regions on
-    one surface at once: the faces just outside any of them are split in one
-    :meth:`ContactSurface.subdivided` (a quarter of the time of splitting for each grasp in
-    turn), and each grasp's regions are grown again on the split surface. Each entry is the
-    grasp on the split surface, or the grasp itself where its smallest tolerance did not grow
-    by more than :data:`_LEVEL_GAIN` (or a seed's child left its zone)."""
-    fine = certs[0].surface
-    if any(c.surface is not fine for c in certs):
-        raise ValueError("certified grasps split together must share their surface")
-    rings = [_boundary_ring(c) for c in certs]
-    ring = np.unique(np.concatenate(rings))
-    if ring.size == 0:
-        return list(certs)
-    held = [np.asarray(c.grasp.faces, dtype=np.int64) for c in certs]
-    held += [c.central[np.asarray(keep, dtype=np.int64)] for c in certs]
-    held = np.concatenate(held)
-    split, _, step = fine.subdivided(ring, 1, keep=held[held >= 0])
-    out = []
-    for cert in certs:
-        central = np.where(cert.central >= 0, step[np.maximum(cert.central, 0)], -1)
-        g = Grasp(
-            tuple(int(step[f]) for f in cert.grasp.faces),
-            cert.grasp.quality,
-            cert.grasp.face_quality,
-        )
-        regions = cert.regions
+        held = np.concatenate([np.asarray(g.faces, dtype=np.int64), central[held_coarse]])
+        fine, _, step = fine.subdivided(ring, 1, keep=held[held >= 0])
+        central = np.where(central >= 0, step[np.maximum(central, 0)], -1)
+        g = Grasp(tuple(int(step[f]) for f in g.faces), g.quality, g.face_quality)
         t0 = time.perf_counter()
-        grown = zone_regions(split, g.faces, regions.zone_normals, regions.min_quality)
+        grown = zone_regions(fine, g.faces, regions.zone_normals, regions.min_quality)
         if grown is None:  # a seed's child left its zone: keep the coarser surface
-            out.append(cert)
-            continue
+            break
         regions = Regions(
             tuple(grown),
             regions.min_quality,
-            regions.alpha,
+            cert.regions.alpha,
             "face",
             regions.zone_normals,
             regions.seconds + time.perf_counter() - t0,
         )
         finer = replace(
             cert,
-            surface=split,
+            surface=fine,
             grasp=g,
             regions=regions,
-            aims=aim_points(split, regions.faces),
+            aims=aim_points(fine, regions.faces),
             central=central,
         )
-        # the smallest tolerance no longer grows: keep the smaller surface
-        grew = finer.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN)
-        out.append(finer if grew else cert)
-    return out
-
-
-def _boundary_ring(cert: Certified) -> np.ndarray:
-    """The faces just outside a certified grasp's regions that have a contact in the region's
-    zone (a generator, or the centroid's): only their children can pass."""
-    fine, regions = cert.surface, cert.regions
-    inside = np.zeros(fine.n_faces, dtype=bool)
-    inside[np.concatenate([np.asarray(r, dtype=np.int64) for r in regions.faces])] = True
-    rings = []
-    for region, normals in zip(regions.faces, regions.zone_normals, strict=True):
-        here = np.zeros(fine.n_faces, dtype=bool)
-        here[np.asarray(region, dtype=np.int64)] = True
-        ring = np.flatnonzero(((fine.neighbours @ here.astype(np.int8)) > 0) & ~inside)
-        gen = fine.generators(ring) @ normals.T  # (k, g, m)
-        some = (gen >= regions.min_quality).all(axis=2).any(axis=1)
-        some |= (fine.wrenches[ring] @ normals.T >= regions.min_quality).all(axis=1)
-        rings.append(ring[some & fine.valid[ring]])
-    return np.unique(np.concatenate(rings))
+        if not finer.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN):
+            break  # the smallest tolerance no longer grows: keep the smaller surface
+        cert = finer
+    return cert
 
 
 def fit_zones(cert: Certified, tolerances: Tolerances = DEFAULT_TOLERANCES) -> Certified:
@@ -756,21 +725,16 @@ def certify_best(
         # (on the YCB mustard bottle Algorithm 2's own grasp, the narrowest, gave the widest):
         # each is fitted once its boundary is split once, and the widest few split further
         pre_levels = min(_PRE_FIT_LEVELS, boundary_levels) if splits else 0
-        pre = [c for c in found if not isinstance(c, RegionError)]  # pre[0] is first
-        active = list(range(len(pre)))  # split together, as long as their regions grow
-        for _ in range(pre_levels):
-            if not active:
-                break
-            split = _split_rings([pre[i] for i in active], keep)
-            grew = [i for i, c in zip(active, split, strict=True) if c is not pre[i]]
-            for i, c in zip(active, split, strict=True):
-                pre[i] = c
-            active = grew
-        # the reference's own splits go on from there
-        refined = refine_boundary(
-            pre[0], boundary_levels - pre_levels, keep=keep, tolerances=tolerances
-        )
-        fitted = [fit_zones(c, tolerances) for c in pre]
+        fitted, refined = [], first
+        for c in found:
+            if isinstance(c, RegionError):
+                continue
+            pre = refine_boundary(c, pre_levels, keep=keep, tolerances=tolerances)
+            if c is first:  # the reference's own splits go on from there
+                refined = refine_boundary(
+                    pre, boundary_levels - pre_levels, keep=keep, tolerances=tolerances
+                )
+            fitted.append(fit_zones(pre, tolerances))
         fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
         widest = refined
         for c in fitted[:_FIT_FINALS]:
