@@ -3,10 +3,11 @@
 - The object is a free body with the mass, centre of mass and inertia of the mesh at the given
   density (from trimesh). Its full mesh is a visual geom only.
 - MuJoCo collides a mesh geom as its convex hull, which fills the knight's concavities. So the
-  collision geometry is exact near the contacts instead: every mesh triangle near a contact
-  becomes a thin convex prism (the triangle and
-  its copy moved inward), and each finger collides only with its own prisms, through explicit
-  contact pairs with ``condim=1`` (frictionless). The patch reaches as far as a held object may
+  collision geometry is exact near the contacts instead: the mesh faces near a contact are
+  split into groups each of which is the top of a thin convex piece (the group's vertices and
+  their copies moved inward, inside the object: :func:`_collision_pieces`), and each finger
+  collides only with its own pieces, through explicit contact pairs with ``condim=1``
+  (frictionless). The patch reaches as far as a held object may
   move (:meth:`SimConfig.patch_radius`).
 - Each finger is a sphere on a slide joint along its contact's inward normal, driven by a
   position actuator whose target sits ``preload / kp`` beyond the surface, so that it pushes
@@ -15,6 +16,8 @@
 
 from __future__ import annotations
 
+import math
+from collections import deque
 from dataclasses import dataclass
 
 import mujoco
@@ -42,6 +45,8 @@ _SOLIMP = (CONTACT_IMPEDANCE, CONTACT_IMPEDANCE, 0.01)
 # faces count as one convex piece when no vertex lies more than this fraction of the finger
 # radius outside a face's plane: the piece then misplaces the surface by at most that much
 _CONVEX_TOL = 1e-4
+# rounds of faces added with one to fill the notches it makes in its group's outline
+_FILL_ROUNDS = 4
 
 
 @dataclass(frozen=True)
@@ -136,7 +141,7 @@ def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
     """The contact face, its edge neighbours, and the faces with a vertex within ``radius``
     of ``point`` (a large face under the finger has no vertex near it, but is the contact);
     only faces turned towards the finger: the far side of a thin wall is within reach of the
-    radius, and its prisms would poke through the wall under the finger."""
+    radius, and its pieces would poke through the wall under the finger."""
     mesh = surface.mesh
     verts = tree.query_ball_point(point, r=radius)
     near = np.isin(mesh.faces, verts).any(axis=1)
@@ -147,67 +152,288 @@ def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
     return np.flatnonzero(near)
 
 
-def _convex_clusters(surface, patch, tol):
-    """Split the patch into groups of edge-connected faces whose surface is convex: every
-    vertex of a group lies on the inner side (within ``tol``) of every face of the group, and
-    the normals stay within 60 degrees of their mean. Grown face by face, each addition
-    checked incrementally (its new vertices against the group's planes, the group's vertices
-    against its plane)."""
+def _convex_clusters(surface, patch, tol, direction=None):
+    """Split the patch into groups of edge-connected faces, each the top of one convex piece
+    (:func:`_collision_pieces`), with the direction its piece extends inward.
+
+    A group's surface is convex (every vertex lies on the inner side, within ``tol``, of every
+    face of the group), its faces are turned within 60 degrees of its direction, and its
+    outline is convex seen along the direction (every vertex lies on the inner side, within
+    ``tol``, of the wall through each outline edge along it). Then the hull of the group's
+    vertices and their copies moved inward along the direction has exactly the group's faces
+    on top: without the outline's convexity a facet spanned each notch of the outline, above
+    faces that are not the group's (on the knight, pieces' tops covered up to 4.6 times their
+    faces' area and stood up to 0.24 mm out of the object).
+
+    The direction is ``direction`` (inward unit; the contact's normal) where the seed face is
+    turned within 60 degrees of it, else the seed face's normal. A group grows ring by ring
+    from its seed; a face that would make a notch comes with the faces across the outline
+    edges it makes one at (in the patch or beyond it), for a few rounds (one face at a time,
+    a flat grid grew no further than a strip: each triangle on a straight outline makes a
+    notch that its neighbour fills). Concave creases split groups.
+
+    Returns
+    -------
+    list of (faces, direction)
+        ``faces`` a list of face indices, ``direction`` an inward unit ``(3,)``.
+    """
     verts = np.asarray(surface.mesh.vertices, dtype=float)
     tris = np.asarray(surface.mesh.faces)
     normals = surface.normals
     nb = surface.neighbours
     left = set(int(f) for f in patch)
+    beyond = _Beyond(surface, patch)
     clusters = []
     for seed in (int(f) for f in patch):
         if seed not in left:
             continue
         left.discard(seed)
-        group, queue = [seed], [seed]
-        gverts = list(tris[seed])
-        nsum = normals[seed].copy()
+        m = normals[seed]
+        if direction is not None and normals[seed] @ direction > _COS_60:
+            m = np.asarray(direction, dtype=float)
+        grp = _Group(verts, tris, normals, nb, seed, m, tol)
+        queue = deque([seed])
         while queue:
-            f = queue.pop()
+            f = queue.popleft()
             for g in nb.indices[nb.indptr[f] : nb.indptr[f + 1]].tolist():
-                if g not in left:
-                    continue
-                new = [v for v in tris[g] if v not in gverts]
-                n_g, a_g = normals[g], verts[tris[g, 0]]
-                planes_n = normals[group]
-                planes_a = verts[tris[group, 0]]
-                ok = (
-                    not new
-                    or (
-                        np.einsum("fd,vfd->vf", planes_n, verts[new][:, None] - planes_a) >= -tol
-                    ).all()
-                ) and ((verts[gverts] - a_g) @ n_g >= -tol).all()
-                if ok:
-                    mean = nsum + n_g
-                    mean /= np.linalg.norm(mean)
-                    ok = (planes_n @ mean > 0.5).all() and n_g @ mean > 0.5
-                if ok:
-                    group.append(g)
-                    gverts.extend(new)
-                    nsum += n_g
-                    left.discard(g)
-                    queue.append(g)
-        clusters.append(group)
+                if g in left:
+                    added = grp.add(g, left, beyond)
+                    left.difference_update(added)
+                    queue.extend(added)
+        clusters.append((grp.faces, m))
     return clusters
 
 
-def _collision_pieces(surface, patch, finger, thickness, tol):
-    """Convex pieces whose outer surface is the patch: each convex group of faces
-    (:func:`_convex_clusters`) with its vertices copied inward along the group's mean normal,
-    whose hull has exactly the group's faces on top (every vertex, moved or not, lies on the
-    inner side of every face); side and bottom walls stay inside the object but near the
-    piece's rim, where they may leave it by up to ``thickness`` (hence thin pieces). Concave
-    creases split groups, so they are reproduced exactly."""
-    mesh = surface.mesh
-    for k, group in enumerate(_convex_clusters(surface, patch, tol)):
-        verts = mesh.vertices[np.unique(mesh.faces[group])]
-        mean = surface.normals[group].sum(axis=0)
-        mean /= np.linalg.norm(mean)
-        yield f"patch{finger}_{k}", np.vstack([verts, verts + thickness * mean])
+_COS_60 = 0.5
+
+
+class _Beyond:
+    """The valid faces beyond a patch: they may fill a notch of a group at the patch's rim."""
+
+    def __init__(self, surface, patch):
+        self.valid = surface.valid
+        self.patch = set(int(f) for f in patch)
+
+    def __contains__(self, f) -> bool:
+        return f not in self.patch and bool(self.valid[f])
+
+
+class _Group:
+    """A group of :func:`_convex_clusters` being grown: its faces (and their planes), its
+    vertices and its outline, each outline edge with the wall through it along the direction
+    ``m`` (unit normal to the group's side and offset) and the group's face on it."""
+
+    def __init__(self, verts, tris, normals, nb, seed, m, tol):
+        self.verts, self.tris, self.normals, self.nb = verts, tris, normals, nb
+        self.m, self.tol = m, tol
+        self.m_xyz = [float(x) for x in m]
+        self.faces, self.vids = [], []
+        self.vset = set()
+        self.outline = {}  # edge -> (wall normal, offset, face)
+        self._commit([seed], [int(v) for v in tris[seed]], set(), self._walls(seed, {}, {}))
+
+    def _walls(self, face, deleted, added):
+        """Toggle ``face``'s edges on the tentative outline (committed outline less
+        ``deleted``, plus ``added``); returns ``added``."""
+        mx, my, mz = self.m_xyz
+        a, b, c = self.tris[face].tolist()
+        for u, v, w in ((a, b, c), (b, c, a), (a, c, b)):
+            e = (u, v) if u < v else (v, u)
+            if e in added:
+                del added[e]
+            elif e in self.outline and e not in deleted:
+                deleted.add(e)
+            else:  # the wall's normal: (v - u) x m, never 0 (m is within 60 deg of the face)
+                (ux, uy, uz), (vx, vy, vz), (wx, wy, wz) = self.verts[[u, v, w]].tolist()
+                dx, dy, dz = vx - ux, vy - uy, vz - uz
+                nx, ny, nz = dy * mz - dz * my, dz * mx - dx * mz, dx * my - dy * mx
+                k = 1.0 / math.sqrt(nx * nx + ny * ny + nz * nz)
+                if nx * (wx - ux) + ny * (wy - uy) + nz * (wz - uz) < 0:
+                    k = -k
+                nx, ny, nz = nx * k, ny * k, nz * k
+                added[e] = ((nx, ny, nz), nx * ux + ny * uy + nz * uz, face)
+        return added
+
+    def _commit(self, faces, new_vids, deleted, added):
+        self.faces += faces
+        self.vids += new_vids
+        self.vset.update(new_vids)
+        for e in deleted:
+            del self.outline[e]
+        self.outline.update(added)
+        self.planes_n = self.normals[self.faces]
+        self.planes_a = self.verts[self.tris[self.faces, 0]]
+        self.points = self.verts[self.vids]
+        self.keys = list(self.outline)
+        self.wall_n = np.array([self.outline[e][0] for e in self.keys])
+        self.wall_off = np.array([self.outline[e][1] for e in self.keys])
+
+    def _fits(self, h, faces, new_vids) -> bool:
+        """Face ``h`` is turned within 60 degrees of the direction and keeps the surface
+        convex, with the tentative ``faces`` and vertices ``new_vids`` besides the group's."""
+        verts, tris, normals, tol = self.verts, self.tris, self.normals, self.tol
+        n_h = normals[h]
+        if n_h @ self.m <= _COS_60:
+            return False
+        new = [v for v in tris[h].tolist() if v not in self.vset and v not in new_vids]
+        if new:
+            p = verts[new]
+            if (
+                p @ self.planes_n.T - np.einsum("fd,fd->f", self.planes_n, self.planes_a)
+            ).min() < -tol:
+                return False
+            for f in faces:
+                if ((p - verts[tris[f, 0]]) @ normals[f]).min() < -tol:
+                    return False
+        a_h = verts[tris[h, 0]]
+        if ((self.points - a_h) @ n_h).min() < -tol:
+            return False
+        return not new_vids or ((verts[new_vids] - a_h) @ n_h).min() >= -tol
+
+    def add(self, g, free, beyond) -> list:
+        """Add face ``g`` if the group stays one convex piece's top, with the faces across the
+        outline edges it would make a notch at (up to a few rounds), from ``free`` or
+        ``beyond`` the patch; the faces added (none when refused)."""
+        verts, tris, tol = self.verts, self.tris, self.tol
+        faces, new_vids, deleted, added = [], [], set(), {}
+        todo = [g]
+        for _ in range(_FILL_ROUNDS):
+            for h in todo:
+                if not self._fits(h, faces, new_vids):
+                    return []
+                faces.append(h)
+                new_vids += [
+                    v for v in tris[h].tolist() if v not in self.vset and v not in new_vids
+                ]
+                self._walls(h, deleted, added)
+            bad = []  # outline edges a vertex lies outside the wall of
+            if new_vids:
+                p = verts[new_vids]
+                out = (p @ self.wall_n.T - self.wall_off).min(axis=0) < -tol
+                bad += [self.keys[k] for k in np.flatnonzero(out) if self.keys[k] not in deleted]
+            if added:
+                fresh = list(added)
+                wn = np.array([added[e][0] for e in fresh])
+                wo = np.array([added[e][1] for e in fresh])
+                out = (self.points @ wn.T - wo).min(axis=0) < -tol
+                if new_vids:
+                    out |= (verts[new_vids] @ wn.T - wo).min(axis=0) < -tol
+                bad += [fresh[k] for k in np.flatnonzero(out)]
+            if not bad:
+                self._commit(faces, new_vids, deleted, added)
+                return faces
+            todo = []
+            for e in bad:
+                f = added[e][2] if e in added else self.outline[e][2]
+                across = self._across(e, f)
+                if across is None or across in faces or across in self.faces:
+                    return []
+                if not (across in free or across in beyond):
+                    return []
+                if across not in todo:
+                    todo.append(across)
+        return []
+
+    def _across(self, edge, f):
+        """The face across ``edge`` from face ``f`` (None on a border of the mesh)."""
+        nb, tris = self.nb, self.tris
+        for h in nb.indices[nb.indptr[f] : nb.indptr[f + 1]].tolist():
+            corners = tris[h].tolist()
+            if edge[0] in corners and edge[1] in corners:
+                return h
+        return None
+
+
+class _FaceIndex:
+    """Where a mesh's faces are, for the inward copies of :func:`_collision_pieces`: KD-trees
+    of the centroids of the faces up to the 99th percentile of their circumradius (about the
+    centroid; at least ``reach``) and of the larger ones."""
+
+    def __init__(self, mesh, reach):
+        # plain arrays: each access to a trimesh attribute hashes the mesh
+        self.vertices = np.asarray(mesh.vertices, dtype=float)
+        self.faces = np.asarray(mesh.faces)
+        self.vertex_faces = np.asarray(mesh.vertex_faces)  # padded with -1
+        tri = self.vertices[self.faces]
+        self.triangles = tri
+        centroids = tri.mean(axis=1)
+        radius = np.linalg.norm(tri - centroids[:, None], axis=2).max(axis=1)
+        self.reach = max(float(reach), float(np.quantile(radius, 0.99)))
+        small = radius <= self.reach
+        self.sets = [(np.flatnonzero(small), self.reach)]
+        if not small.all():
+            self.sets.append((np.flatnonzero(~small), float(radius.max())))
+        self.trees = [cKDTree(centroids[f]) for f, _ in self.sets]
+
+    def near_segments(self, starts, direction, length):
+        """Per segment ``start + [0, length] direction`` (a row each), the faces that may
+        cross it (those whose centroid lies within their circumradius of it)."""
+        mid = starts + 0.5 * length * direction
+        found = [[] for _ in range(len(starts))]
+        for tree, (faces, reach) in zip(self.trees, self.sets, strict=True):
+            for i, f in enumerate(tree.query_ball_point(mid, r=0.5 * length + reach)):
+                found[i].append(faces[np.asarray(f, dtype=np.int64)])
+        return [np.concatenate(f) for f in found]
+
+
+def _inward_depths(surface, index, vids, m, thickness, floor):
+    """How far each vertex ``vids`` can be copied along its inward unit ``m`` (a row each) and
+    stay inside the object, between ``floor`` and ``thickness``: half the way to where the
+    segment first leaves it through a face turned against ``m``; ``floor`` where a face at the
+    vertex is turned against ``m`` (the vertex is on an edge the copy would leave by, as on a
+    thin fin). Copies by the full thickness left the knight through its fins, 3 to 60 um thick
+    there, by up to 0.27 mm."""
+    normals = surface.normals
+    starts = index.vertices[vids]
+    depth = np.full(len(vids), float(thickness))
+    at = index.vertex_faces[vids]
+    against = (np.einsum("vfd,vd->vf", normals[np.where(at >= 0, at, 0)], m) < -1e-9) & (at >= 0)
+    depth[against.any(axis=1)] = floor
+    cand = index.near_segments(starts, m, thickness)
+    rows = np.repeat(np.arange(len(vids)), [len(c) for c in cand])
+    faces = np.concatenate(cand) if len(rows) else np.zeros(0, dtype=np.int64)
+    d = m[rows]
+    keep = (np.einsum("pd,pd->p", normals[faces], d) < -1e-9) & ~(
+        index.faces[faces] == vids[rows][:, None]
+    ).any(axis=1)
+    rows, faces, d = rows[keep], faces[keep], d[keep]
+    tri = index.triangles[faces]  # Moller-Trumbore, segment against triangle
+    e1, e2 = tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]
+    p = np.cross(d, e2)
+    det = np.einsum("pd,pd->p", e1, p)
+    ok = np.abs(det) > 1e-300
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = starts[rows] - tri[:, 0]
+    u = np.einsum("pd,pd->p", s, p) * inv
+    q = np.cross(s, e1)
+    v = np.einsum("pd,pd->p", q, d) * inv
+    t = np.einsum("pd,pd->p", e2, q) * inv
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= thickness)
+    first = np.full(len(vids), np.inf)
+    np.minimum.at(first, rows[hit], t[hit])
+    depth = np.minimum(depth, 0.5 * first)
+    return np.maximum(depth, floor)
+
+
+def _collision_pieces(surface, patch, finger, thickness, tol, index=None, direction=None):
+    """Convex pieces whose outer surface is the patch: each group of faces
+    (:func:`_convex_clusters`, ``direction`` the contact's inward normal) with its vertices
+    copied inward along the group's direction. The hull has exactly the group's faces on top:
+    every vertex, moved or not, lies on the inner side of every face, and the walls through
+    the outline's edges along the direction bound it. Each copy stays inside the object
+    (:func:`_inward_depths`), at most ``thickness`` deep; side and bottom walls stay inside the
+    object but near the piece's rim, where they may leave it by up to ``thickness`` (hence
+    thin pieces). Concave creases split groups, so they are reproduced exactly."""
+    if index is None:
+        index = _FaceIndex(surface.mesh, thickness)
+    clusters = _convex_clusters(surface, patch, tol, direction)
+    vids = [np.unique(index.faces[group]) for group, _ in clusters]
+    dirs = np.repeat(np.array([m for _, m in clusters]), [len(v) for v in vids], axis=0)
+    depth = _inward_depths(surface, index, np.concatenate(vids), dirs, thickness, tol)
+    split = np.cumsum([len(v) for v in vids])[:-1]
+    for k, (v, d, (_, m)) in enumerate(zip(vids, np.split(depth, split), clusters, strict=True)):
+        verts = index.vertices[v]
+        yield f"patch{finger}_{k}", np.vstack([verts, verts + d[:, None] * m])
 
 
 def build_scene(
@@ -298,6 +524,7 @@ def build_scene(
     thickness = r / 16
     patch_radius = config.patch_radius(surface.torque_length)
     tree = cKDTree(mesh.vertices)
+    index = _FaceIndex(mesh, thickness)
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
     for i in range(k):
         n = normals[i]
@@ -329,7 +556,9 @@ def build_scene(
             objname=f"touch{i}",
         )
         patch = _patch_faces(surface, tree, int(faces[i]), points[i], patch_radius)
-        for name, verts in _collision_pieces(surface, patch, i, thickness, _CONVEX_TOL * r):
+        inward = surface.normals[int(faces[i])]
+        pieces = _collision_pieces(surface, patch, i, thickness, _CONVEX_TOL * r, index, inward)
+        for name, verts in pieces:
             spec.add_mesh(name=name, uservert=verts.ravel().tolist())
             obj.add_geom(
                 name=name,

@@ -277,6 +277,67 @@ def test_mujoco_contacts_agree_with_coal(name):
     assert worst_deg < 1.0, worst_deg
 
 
+def _voxel_plate(cells, pitch, height):
+    """A watertight plate: the exposed faces of the filled ``cells`` (a 2D boolean array)
+    extruded by ``height``, each face a square of two triangles."""
+    filled = np.pad(np.asarray(cells, dtype=bool), 1)[:, :, None]
+    filled = np.concatenate([np.zeros_like(filled), filled, np.zeros_like(filled)], axis=2)
+    quads = []
+    for axis in range(3):
+        for side in (0, 1):
+            step = np.zeros(3, dtype=int)
+            step[axis] = 1 if side else -1
+            for c in np.argwhere(filled):
+                if filled[tuple(c + step)]:
+                    continue
+                u, v = [(axis + 1) % 3, (axis + 2) % 3]
+                base = c.astype(float) + (step > 0)
+                du, dv = np.eye(3)[u], np.eye(3)[v]
+                quad = [base, base + du, base + du + dv, base + dv]
+                quads.append(quad if side else quad[::-1])
+    tris = [[q[0], q[1], q[2]] for q in quads] + [[q[0], q[2], q[3]] for q in quads]
+    verts = np.array(tris).reshape(-1, 3) * [pitch, pitch, height]
+    mesh = trimesh.Trimesh(verts, np.arange(len(verts)).reshape(-1, 3), process=True)
+    mesh.merge_vertices()
+    assert mesh.is_watertight and mesh.volume > 0
+    return mesh
+
+
+def test_collision_pieces_lie_inside_the_object_and_their_tops_are_its_faces():
+    # a U-shaped plate thinner than the pieces: the hull of the top's faces spanned the notch of
+    # the U (above no face of the object), and the copies moved inward by the thickness came out
+    # below the plate
+    import igl
+    from scipy.spatial import ConvexHull
+
+    from sim import scene
+
+    cells = np.ones((5, 5), dtype=bool)
+    cells[2, 2:] = False
+    mesh = _voxel_plate(cells, 0.002, 0.0001)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        surface = icr.load_surface(mesh)
+    r = 0.004
+    thickness, tol = r / 16, scene._CONVEX_TOL * r
+    assert thickness > 0.0001
+    top = np.flatnonzero(surface.normals @ [0, 0, -1] > 0.99)  # the faces turned up
+    verts = np.asarray(surface.mesh.vertices, dtype=float)
+    faces = np.asarray(surface.mesh.faces, dtype=np.int64)
+    pieces = [v for _, v in scene._collision_pieces(surface, top, 0, thickness, tol)]
+    i, j = np.mgrid[0:9, 0:9].reshape(2, -1)
+    grid = np.stack([i, j, 8 - i - j], axis=1)[i + j <= 8] / 8  # barycentric samples
+    assert pieces
+    for piece in pieces:
+        outside = igl.signed_distance(piece, verts, faces)[0]  # > 0 outside
+        assert outside.max() <= 1.01 * tol, outside.max()
+        hull = ConvexHull(piece)
+        on_top = (hull.simplices < len(piece) // 2).all(axis=1)  # the original vertices only
+        points = np.einsum("sk,tkd->tsd", grid, piece[hull.simplices[on_top]]).reshape(-1, 3)
+        off = np.abs(igl.signed_distance(points, verts, faces)[0])
+        assert off.max() <= tol, off.max()  # on the object's faces, not above its notch
+
+
 def test_placement_refuses_a_finger_in_a_narrow_concavity(knight_surface):
     config = sim.resolve_config(FAST, knight_surface)
     prox = sim.ObjectProximity(knight_surface.mesh)
