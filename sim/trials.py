@@ -278,7 +278,8 @@ def run_trials(
     # a finger may lift off under the load while the object stays within the thresholds: the
     # compliant fingers share the load by their stiffness, not as the guarantee's non-negative
     # forces would (on the YCB drill, fingers pushing with exactly their preloads, 130 of 200
-    # ICR grasps lifted a finger in some direction and moved at most 1e-5 of the torque length)
+    # ICR grasps lifted a finger in some direction; those trials moved the object by at most
+    # 26 um, 2e-4 of the torque length, and turned it by at most 0.023 degrees)
     held = (within | (deflected & touching)) & ~unstable
     results = [
         TrialResult(
