@@ -559,7 +559,13 @@ def build_scene(
         inward = surface.normals[int(faces[i])]
         pieces = _collision_pieces(surface, patch, i, thickness, _CONVEX_TOL * r, index, inward)
         for name, verts in pieces:
-            spec.add_mesh(name=name, uservert=verts.ravel().tolist())
+            # a piece under a thin fin is nearly flat (its copies stop inside the fin): MuJoCo
+            # refuses its volume, and the object's inertia is explicit anyway
+            spec.add_mesh(
+                name=name,
+                uservert=verts.ravel().tolist(),
+                inertia=mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL,
+            )
             obj.add_geom(
                 name=name,
                 type=mujoco.mjtGeom.mjGEOM_MESH,
