@@ -27,6 +27,7 @@ from scipy.optimize import nnls
 from scipy.spatial import cKDTree
 
 import icr
+from icr.errors import IcrError
 
 from .config import CONTACT_IMPEDANCE, SimConfig
 from .config import contact_compliance as contact_compliance_of
@@ -47,6 +48,10 @@ _SOLIMP = (CONTACT_IMPEDANCE, CONTACT_IMPEDANCE, 0.01)
 _CONVEX_TOL = 1e-4
 # rounds of faces added with one to fill the notches it makes in its group's outline
 _FILL_ROUNDS = 4
+
+
+class SceneError(IcrError):
+    """MuJoCo refused a grasp's scene."""
 
 
 @dataclass(frozen=True)
@@ -584,7 +589,13 @@ def build_scene(
                 margin=0.0 if _NEW_MARGIN_GAP else _DETECT * r,
                 gap=_DETECT * r,
             )
-    model = spec.compile()
+    try:
+        model = spec.compile()
+    except ValueError as exc:  # MuJoCo's compiler: one line, not a traceback
+        raise SceneError(
+            f"MuJoCo could not compile the scene of a grasp ({exc}); please report it with the "
+            "mesh and the command"
+        ) from exc
     ctrl = preload * (1 / config.finger_kp + contact_compliance(model, config, k))
     return Scene(
         spec=spec,
