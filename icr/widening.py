@@ -511,7 +511,7 @@ def certify_regions(
     if isinstance(cert, RegionError):
         raise cert
     if levels > 0 and boundary_levels > 0:
-        cert = refine_boundary(cert, boundary_levels, keep=keep, tolerances=tolerances)
+        cert = refine_boundary(cert, boundary_levels, keep=keep)
     return cert
 
 
@@ -570,9 +570,7 @@ def certify_many(
     return out
 
 
-def refine_boundary(
-    cert: Certified, levels: int = BOUNDARY_LEVELS, *, keep=(), tolerances=DEFAULT_TOLERANCES
-) -> Certified:
+def refine_boundary(cert: Certified, levels: int = BOUNDARY_LEVELS, *, keep=()) -> Certified:
     """Certified regions grown further: ``levels`` times, the faces just outside the regions
     are split once more (conforming, :meth:`ContactSurface.subdivided`) and the regions grown
     again with the same zones (the grasp's faces keep their centroids, so the hull is the same).
@@ -715,10 +713,7 @@ def certify_best(
     )
     if isinstance(found[0], RegionError):
         raise found[0]
-    best = first = found[0]
-    for c in found[1:]:
-        if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
-            best = c
+    first = found[0]
     splits = levels > 0 and boundary_levels > 0
     if fit:
         # which grasp widens most in fitted zones is not the one widest in its hull's zones
@@ -729,28 +724,30 @@ def certify_best(
         for c in found:
             if isinstance(c, RegionError):
                 continue
-            pre = refine_boundary(c, pre_levels, keep=keep, tolerances=tolerances)
+            pre = refine_boundary(c, pre_levels, keep=keep)
             if c is first:  # the reference's own splits go on from there
-                refined = refine_boundary(
-                    pre, boundary_levels - pre_levels, keep=keep, tolerances=tolerances
-                )
+                refined = refine_boundary(pre, boundary_levels - pre_levels, keep=keep)
             fitted.append(fit_zones(pre, tolerances))
         fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
         widest = refined
         for c in fitted[:_FIT_FINALS]:
             # three further splits, not two: the fitted regions' boundaries are new (on the
             # banana two gave 2.28 mm, three 2.52)
-            c = refine_boundary(c, boundary_levels, keep=keep, tolerances=tolerances)
+            c = refine_boundary(c, boundary_levels, keep=keep)
             if c.aims.min_radius > widest.aims.min_radius:
                 widest = c
         return widest, refined
+    best = first
+    for c in found[1:]:
+        if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
+            best = c
     if not splits:
         return best, first
-    refined = refine_boundary(first, boundary_levels, keep=keep, tolerances=tolerances)
+    refined = refine_boundary(first, boundary_levels, keep=keep)
     # the boundary splits cost more than the rest of the certification: only for the widest
     # and for the reference (whose tolerance the result compares the widest with)
     if best is not first:
-        best = refine_boundary(best, boundary_levels, keep=keep, tolerances=tolerances)
+        best = refine_boundary(best, boundary_levels, keep=keep)
         if refined.aims.min_radius > best.aims.min_radius:
             best = refined
     else:

@@ -62,10 +62,11 @@ class SimConfig:
         how far the soft contacts are from the rigid limit: a preload ``f`` on a curved
         contact adds a destabilising stiffness of about ``f / r`` against MuJoCo's contact
         stiffness, which scales with the object's mass. On the robosuite lemon (35 g, 4.3 mm
-        tips, a weak axis about its length) 30 of 50 ICR grasps held at 10 N (stiffness times
-        radius over grip 14), 50 of 50 at 1 N (140) and at the default 0.70 N; the 16 g
-        knight's at 10 N (8) all held but turned up to 1.2 degrees, 0.34 at the default
-        0.42 N. Heavy objects keep 10 N (the drill: 0.58 kg, 200).
+        tips, a weak axis about its length) 43 of 50 ICR grasps held at 10 N (stiffness times
+        radius over grip 14), turning up to 14 degrees, and 50 of 50 at the default 0.70 N
+        (200), turning at most 0.095; the 16 g knight's 50 of 50 at 10 N (8) turned up to
+        0.87 degrees, 0.043 at the default 0.42 N. Heavy objects keep 10 N (the drill:
+        0.58 kg, 200).
     density : float, kg/m^3
         Density of the object (mass and inertia from the mesh).
     gravity : bool

@@ -29,8 +29,7 @@ from scipy.spatial import cKDTree
 import icr
 from icr.errors import IcrError
 
-from .config import CONTACT_IMPEDANCE, SimConfig
-from .config import contact_compliance as contact_compliance_of
+from .config import CONTACT_IMPEDANCE, SimConfig, contact_compliance
 
 # contacts are detected this fraction of the finger radius before touching, so that the
 # initial state already has them; they push only once touching. (A contact ``margin`` is an
@@ -105,7 +104,7 @@ def preload_forces(wrenches, grip_force: float) -> tuple[np.ndarray, float]:
     return f, float(np.linalg.norm(w.T @ f) / grip_force)
 
 
-def contact_compliance(model: mujoco.MjModel, config: SimConfig, k: int) -> np.ndarray:
+def finger_compliances(model: mujoco.MjModel, config: SimConfig, k: int) -> np.ndarray:
     """Static compliance (m/N) of each finger's contact in MuJoCo's soft-contact model
     (:func:`sim.config.contact_compliance`, with the model's own inverse weights).
 
@@ -118,7 +117,7 @@ def contact_compliance(model: mujoco.MjModel, config: SimConfig, k: int) -> np.n
     inv = model.body_invweight0[:, 0]
     obj = model.body("object").id
     a = np.array([inv[obj] + inv[model.body(f"finger{i}").id] for i in range(k)])
-    return contact_compliance_of(a, config.contact_timeconst, config.contact_dampratio)
+    return contact_compliance(a, config.contact_timeconst, config.contact_dampratio)
 
 
 def resolve_config(config: SimConfig, surface, min_quality: float | None = None) -> SimConfig:
@@ -167,8 +166,8 @@ def _convex_clusters(surface, patch, tol, direction=None):
     ``tol``, of the wall through each outline edge along it). Then the hull of the group's
     vertices and their copies moved inward along the direction has exactly the group's faces
     on top: without the outline's convexity a facet spanned each notch of the outline, above
-    faces that are not the group's (on the knight, pieces' tops covered up to 4.6 times their
-    faces' area and stood up to 0.24 mm out of the object).
+    faces that are not the group's (on 10 grasps of the knight, pieces' tops covered up to 3.6
+    times their faces' area and stood up to 0.75 mm out of the object; now at most 0.1 um).
 
     The direction is ``direction`` (inward unit; the contact's normal) where the seed face is
     turned within 60 degrees of it, else the seed face's normal. A group grows ring by ring
@@ -386,8 +385,8 @@ def _inward_depths(surface, index, vids, m, thickness, floor):
     stay inside the object, between ``floor`` and ``thickness``: half the way to where the
     segment first leaves it through a face turned against ``m``; ``floor`` where a face at the
     vertex is turned against ``m`` (the vertex is on an edge the copy would leave by, as on a
-    thin fin). Copies by the full thickness left the knight through its fins, 3 to 60 um thick
-    there, by up to 0.27 mm."""
+    thin fin). Copies by the full thickness went out through the knight's thin fins: on 10
+    grasps, piece vertices up to 0.21 mm outside the object (now at most 0.43 um)."""
     normals = surface.normals
     starts = index.vertices[vids]
     depth = np.full(len(vids), float(thickness))
@@ -596,7 +595,7 @@ def build_scene(
             f"MuJoCo could not compile the scene of a grasp ({exc}); please report it with the "
             "mesh and the command"
         ) from exc
-    ctrl = preload * (1 / config.finger_kp + contact_compliance(model, config, k))
+    ctrl = preload * (1 / config.finger_kp + finger_compliances(model, config, k))
     return Scene(
         spec=spec,
         model=model,

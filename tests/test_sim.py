@@ -99,7 +99,7 @@ def test_default_grip_keeps_the_soft_contacts_near_the_rigid_limit(density):
     config = sim.resolve_config(sim.SimConfig(density=density), surface)
     placement = sim.ObjectProximity(surface.mesh).place(points, normals, config.finger_radius)
     scene = sim.build_scene(surface, points, normals, placement.centres, faces, config)
-    stiffness = 1.0 / sim.scene.contact_compliance(scene.model, config, len(faces))
+    stiffness = 1.0 / sim.scene.finger_compliances(scene.model, config, len(faces))
     expected = min(sim.config.MAX_GRIP, stiffness.min() * config.finger_radius / 200.0)
     assert config.grip_force == pytest.approx(expected, rel=1e-9)
     assert (config.grip_force < 10.0) == (density < 1e5)
