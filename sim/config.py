@@ -206,8 +206,8 @@ class SimConfig:
         )
 
     def patch_radius(self, torque_length: float) -> float:
-        """Radius (m) around each contact within which the collision geometry is exact: the
-        finger radius plus the largest motion a held object may make (its translation and
+        """Radius (m) around each fingertip's centre within which the collision geometry is
+        exact: the finger radius plus the largest motion a held object may make (its translation and
         rotation thresholds, times :data:`sim.trials.SETTLED_REACH` for a grasp deflected by the
         load that comes to rest), so that a finger never runs off the modelled surface while
         the verdict can still be "held"."""

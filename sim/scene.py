@@ -7,8 +7,8 @@
   split into groups each of which is the top of a thin convex piece (the group's vertices and
   their copies moved inward, inside the object: :func:`_collision_pieces`), and each finger
   collides only with its own pieces, through explicit contact pairs with ``condim=1``
-  (frictionless). The patch reaches as far as a held object may
-  move (:meth:`SimConfig.patch_radius`).
+  (frictionless). The patch holds every face the fingertip can touch while the object moves
+  as far as a held object may (:meth:`SimConfig.patch_radius`).
 - Each finger is a sphere on a slide joint along its contact's inward normal, driven by a
   position actuator whose target sits ``preload / kp`` beyond the surface, so that it pushes
   with its preload force while the object stays put.
@@ -141,14 +141,22 @@ def _mass_properties(mesh: trimesh.Trimesh, density: float):
     return float(props.mass), np.asarray(props.center_mass), np.asarray(props.moment_inertia)
 
 
-def _patch_faces(surface, tree, face, point, radius) -> np.ndarray:
-    """The contact face, its edge neighbours, and the faces with a vertex within ``radius``
-    of ``point`` (a large face under the finger has no vertex near it, but is the contact);
-    only faces turned towards the finger: the far side of a thin wall is within reach of the
-    radius, and its pieces would poke through the wall under the finger."""
+def _patch_faces(surface, tree, longest, face, centre, reach) -> np.ndarray:
+    """The faces a fingertip centred at ``centre`` can touch once it has moved ``reach - r``
+    relative to the object: those that come within ``reach`` of the centre (every point a sphere
+    of radius ``r`` centred within ``reach - r`` of ``centre`` touches is within ``reach`` of it),
+    with the contact face and its edge neighbours; only faces turned towards the finger: the far
+    side of a thin wall is within reach, and its pieces would poke through the wall under the
+    finger. A ball about the contact point of radius ``reach`` held 2 to 5 times more faces
+    (a flat surface: radius ``sqrt(reach^2 - r^2)`` about the contact, not ``reach``), all
+    beyond the fingertip's reach."""
     mesh = surface.mesh
-    verts = tree.query_ball_point(point, r=radius)
-    near = np.isin(mesh.faces, verts).any(axis=1)
+    verts = tree.query_ball_point(centre, r=reach + longest)  # a face within reach has one
+    cand = np.flatnonzero(np.isin(mesh.faces, verts).any(axis=1))
+    tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[cand]]
+    closest = trimesh.triangles.closest_point(tri, np.broadcast_to(centre, (len(cand), 3)))
+    near = np.zeros(surface.n_faces, dtype=bool)
+    near[cand[np.linalg.norm(closest - centre, axis=1) <= reach]] = True
     nb = surface.neighbours
     near[nb.indices[nb.indptr[face] : nb.indptr[face + 1]]] = True
     near &= surface.valid & (surface.normals @ surface.normals[face] > 0)
@@ -526,8 +534,20 @@ def build_scene(
     # escaped); at r / 16 those grasps' normals agree within 3.6 degrees. The finger never
     # sinks that deep (its contacts are stiff: solimp width 1 % of r).
     thickness = r / 16
-    patch_radius = config.patch_radius(surface.torque_length)
+    # how far a fingertip's centre may come relative to the object: the largest motion of a
+    # held object, and the finger's travel to its target once the surface gives way (the
+    # target's sink, with twice the free bodies' inverse weights: MuJoCo's are approximate)
+    sink = preload * (
+        1 / config.finger_kp
+        + contact_compliance(
+            2 * (1 / mass + 1 / config.finger_mass),
+            config.contact_timeconst,
+            config.contact_dampratio,
+        )
+    )
+    reach = config.patch_radius(surface.torque_length) + sink
     tree = cKDTree(mesh.vertices)
+    longest = float(mesh.edges_unique_length.max())
     index = _FaceIndex(mesh, thickness)
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
     for i in range(k):
@@ -559,7 +579,7 @@ def build_scene(
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"touch{i}",
         )
-        patch = _patch_faces(surface, tree, int(faces[i]), points[i], patch_radius)
+        patch = _patch_faces(surface, tree, longest, int(faces[i]), centres[i], reach[i])
         inward = surface.normals[int(faces[i])]
         pieces = _collision_pieces(surface, patch, i, thickness, _CONVEX_TOL * r, index, inward)
         for name, verts in pieces:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import trimesh
 from conftest import MODELS, shared_mesh
+from scipy.spatial import cKDTree
 from trimesh.triangles import points_to_barycentric
 
 import icr
@@ -336,6 +337,39 @@ def test_collision_pieces_lie_inside_the_object_and_their_tops_are_its_faces():
         points = np.einsum("sk,tkd->tsd", grid, piece[hull.simplices[on_top]]).reshape(-1, 3)
         off = np.abs(igl.signed_distance(points, verts, faces)[0])
         assert off.max() <= tol, off.max()  # on the object's faces, not above its notch
+
+
+def test_a_fingertip_patch_holds_exactly_the_faces_within_its_reach(knight_surface):
+    # the faces a fingertip can touch while it moves reach - r about its centre: every face with
+    # a point within reach of the centre (sampled densely on the mesh: a subset of the true ones)
+    # is in the patch, and every face of the patch but the contact face's neighbours has a point
+    # within reach (up to the barycentric grid's spacing, an eighth of an edge)
+    from sim import scene
+
+    surface = knight_surface
+    mesh = surface.mesh
+    tree = cKDTree(mesh.vertices)
+    longest = float(mesh.edges_unique_length.max())
+    tris = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
+    samples, owner = trimesh.sample.sample_surface(mesh, 400_000, seed=1)
+    i, j = np.mgrid[0:9, 0:9].reshape(2, -1)
+    grid = np.stack([i, j, 8 - i - j], axis=1)[i + j <= 8] / 8
+    r, reach = 0.004, 0.0055
+    rng = np.random.default_rng(3)
+    for face in rng.choice(np.flatnonzero(surface.valid), size=5, replace=False):
+        centre = surface.points[face] - r * surface.normals[face]
+        patch = scene._patch_faces(surface, tree, longest, int(face), centre, reach)
+        facing = surface.valid & (surface.normals @ surface.normals[face] > 0)
+        near = np.unique(owner[np.linalg.norm(samples - centre, axis=1) <= reach])
+        near = near[facing[near]]
+        assert near.size > 0
+        assert np.isin(near, patch).all(), np.setdiff1d(near, patch)
+        own = np.concatenate([[face], surface.neighbours[face].indices])
+        rest = np.setdiff1d(patch, own)
+        points = np.einsum("sk,tkd->tsd", grid, tris[rest])
+        least = np.linalg.norm(points - centre, axis=2).min(axis=1)
+        edge = np.linalg.norm(tris[rest] - np.roll(tris[rest], 1, axis=1), axis=2).max(axis=1)
+        assert (least <= reach + edge / 8).all()
 
 
 def test_placement_refuses_a_finger_in_a_narrow_concavity(knight_surface):
