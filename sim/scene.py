@@ -3,10 +3,10 @@
 - The object is a free body with the mass, centre of mass and inertia of the mesh at the given
   density (from trimesh). Its full mesh is a visual geom only.
 - MuJoCo collides a mesh geom as its convex hull, which fills the knight's concavities. So the
-  collision geometry is exact near the contacts instead: the mesh faces near a contact are
-  split into groups each of which is the top of a thin convex piece (the group's vertices and
-  their copies moved inward, inside the object: :func:`_collision_pieces`), and each finger
-  collides only with its own pieces, through explicit contact pairs with ``condim=1``
+  collision geometry is exact near the contacts instead: the object's surface is split (once)
+  into groups each of which is the top of a thin convex piece (the group's vertices and
+  their copies moved inward, inside the object: :class:`_SurfacePieces`), and each finger
+  collides only with the pieces under its patch, through explicit contact pairs with ``condim=1``
   (frictionless). The patch holds every face the fingertip can touch while the object moves
   as far as a held object may (:meth:`SimConfig.patch_radius`).
 - Each finger is a sphere on a slide joint along its contact's inward normal, driven by a
@@ -16,8 +16,9 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
-from collections import deque
+from collections import OrderedDict, deque
 from dataclasses import dataclass
 
 import mujoco
@@ -164,9 +165,9 @@ def _patch_faces(surface, tree, longest, face, centre, reach) -> np.ndarray:
     return np.flatnonzero(near)
 
 
-def _convex_clusters(surface, patch, tol, direction=None):
+def _convex_clusters(surface, patch, tol):
     """Split the patch into groups of edge-connected faces, each the top of one convex piece
-    (:func:`_collision_pieces`), with the direction its piece extends inward.
+    (:class:`_SurfacePieces`), with the direction its piece extends inward.
 
     A group's surface is convex (every vertex lies on the inner side, within ``tol``, of every
     face of the group), its faces are turned within 60 degrees of its direction, and its
@@ -177,8 +178,7 @@ def _convex_clusters(surface, patch, tol, direction=None):
     faces that are not the group's (on 10 grasps of the knight, pieces' tops covered up to 3.6
     times their faces' area and stood up to 0.75 mm out of the object; now at most 0.1 um).
 
-    The direction is ``direction`` (inward unit; the contact's normal) where the seed face is
-    turned within 60 degrees of it, else the seed face's normal. A group grows ring by ring
+    The direction is the seed face's inward normal. A group grows ring by ring
     from its seed; a face that would make a notch comes with the faces across the outline
     edges it makes one at (in the patch or beyond it), for a few rounds (one face at a time,
     a flat grid grew no further than a strip: each triangle on a straight outline makes a
@@ -201,8 +201,6 @@ def _convex_clusters(surface, patch, tol, direction=None):
             continue
         left.discard(seed)
         m = normals[seed]
-        if direction is not None and normals[seed] @ direction > _COS_60:
-            m = np.asarray(direction, dtype=float)
         grp = _Group(verts, tris, normals, nb, seed, m, tol)
         queue = deque([seed])
         while queue:
@@ -357,7 +355,7 @@ class _Group:
 
 
 class _FaceIndex:
-    """Where a mesh's faces are, for the inward copies of :func:`_collision_pieces`: KD-trees
+    """Where a mesh's faces are, for the inward copies of :class:`_SurfacePieces`: KD-trees
     of the centroids of the faces up to the 99th percentile of their circumradius (about the
     centroid; at least ``reach``) and of the larger ones."""
 
@@ -427,25 +425,72 @@ def _inward_depths(surface, index, vids, m, thickness, floor):
     return np.maximum(depth, floor)
 
 
-def _collision_pieces(surface, patch, finger, thickness, tol, index=None, direction=None):
-    """Convex pieces whose outer surface is the patch: each group of faces
-    (:func:`_convex_clusters`, ``direction`` the contact's inward normal) with its vertices
-    copied inward along the group's direction. The hull has exactly the group's faces on top:
-    every vertex, moved or not, lies on the inner side of every face, and the walls through
-    the outline's edges along the direction bound it. Each copy stays inside the object
+class _SurfacePieces:
+    """The object's surface split once into the tops of thin convex pieces, for every finger of
+    every grasp: each group of faces (:func:`_convex_clusters`, over every valid face) with its
+    vertices copied inward along the group's direction. The hull has exactly the group's faces
+    on top: every vertex, moved or not, lies on the inner side of every face, and the walls
+    through the outline's edges along the direction bound it. Each copy stays inside the object
     (:func:`_inward_depths`), at most ``thickness`` deep; side and bottom walls stay inside the
-    object but near the piece's rim, where they may leave it by up to ``thickness`` (hence
-    thin pieces). Concave creases split groups, so they are reproduced exactly."""
-    if index is None:
-        index = _FaceIndex(surface.mesh, thickness)
-    clusters = _convex_clusters(surface, patch, tol, direction)
-    vids = [np.unique(index.faces[group]) for group, _ in clusters]
-    dirs = np.repeat(np.array([m for _, m in clusters]), [len(v) for v in vids], axis=0)
-    depth = _inward_depths(surface, index, np.concatenate(vids), dirs, thickness, tol)
-    split = np.cumsum([len(v) for v in vids])[:-1]
-    for k, (v, d, (_, m)) in enumerate(zip(vids, np.split(depth, split), clusters, strict=True)):
-        verts = index.vertices[v]
-        yield f"patch{finger}_{k}", np.vstack([verts, verts + d[:, None] * m])
+    object but near the piece's rim, where they may leave it by up to ``thickness`` (hence thin
+    pieces). Concave creases split groups, so they are reproduced exactly.
+
+    A finger collides with the pieces whose tops hold a face of its patch. Splitting each
+    finger's patch anew took 1.3 of the 1.6 s of a knight scene; the whole 44k-face knight
+    splits once in 5 s (per process), and a scene then only looks its pieces up."""
+
+    def __init__(self, surface, thickness, tol):
+        self.index = _FaceIndex(surface.mesh, thickness)
+        self.surface, self.thickness, self.tol = surface, float(thickness), float(tol)
+        self.groups = _convex_clusters(surface, np.flatnonzero(surface.valid), tol)
+        self.group_of = np.full(surface.n_faces, -1, dtype=np.int64)
+        for g, (faces, _) in enumerate(self.groups):
+            self.group_of[faces] = g
+        self._vertices = {}  # group -> its piece's vertices, made on first use
+
+    def covering(self, patch) -> np.ndarray:
+        """The groups holding a face of ``patch``, ascending."""
+        g = self.group_of[np.asarray(patch, dtype=np.int64)]
+        return np.unique(g[g >= 0])
+
+    def vertices(self, groups) -> list[np.ndarray]:
+        """Each group's piece: its vertices and their inward copies, ``(2 v, 3)``."""
+        todo = [int(g) for g in groups if int(g) not in self._vertices]
+        if todo:
+            index = self.index
+            vids = [np.unique(index.faces[self.groups[g][0]]) for g in todo]
+            dirs = np.repeat(
+                np.array([self.groups[g][1] for g in todo]), [len(v) for v in vids], axis=0
+            )
+            depth = _inward_depths(
+                self.surface, index, np.concatenate(vids), dirs, self.thickness, self.tol
+            )
+            split = np.cumsum([len(v) for v in vids])[:-1]
+            for g, v, d in zip(todo, vids, np.split(depth, split), strict=True):
+                verts = index.vertices[v]
+                self._vertices[g] = np.vstack([verts, verts + d[:, None] * self.groups[g][1]])
+        return [self._vertices[int(g)] for g in groups]
+
+
+_PIECES: OrderedDict = OrderedDict()  # content key -> _SurfacePieces, the latest few
+_PIECES_KEPT = 2
+
+
+def surface_pieces(surface, thickness, tol) -> _SurfacePieces:
+    """The :class:`_SurfacePieces` of a surface, made once per process and object: keyed by the
+    surface's content, so that a Ray worker, which receives a fresh copy of the surface with
+    every task, splits it only once too."""
+    digest = hashlib.sha1()
+    for a in (surface.mesh.vertices, surface.mesh.faces, surface.normals, surface.valid):
+        digest.update(np.ascontiguousarray(a).tobytes())
+    key = (digest.hexdigest(), float(thickness), float(tol))
+    if key in _PIECES:
+        _PIECES.move_to_end(key)
+    else:
+        _PIECES[key] = _SurfacePieces(surface, thickness, tol)
+        while len(_PIECES) > _PIECES_KEPT:
+            _PIECES.popitem(last=False)
+    return _PIECES[key]
 
 
 def build_scene(
@@ -548,7 +593,7 @@ def build_scene(
     reach = config.patch_radius(surface.torque_length) + sink
     tree = cKDTree(mesh.vertices)
     longest = float(mesh.edges_unique_length.max())
-    index = _FaceIndex(mesh, thickness)
+    pieces = surface_pieces(surface, thickness, _CONVEX_TOL * r)
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
     for i in range(k):
         n = normals[i]
@@ -580,9 +625,9 @@ def build_scene(
             objname=f"touch{i}",
         )
         patch = _patch_faces(surface, tree, longest, int(faces[i]), centres[i], reach[i])
-        inward = surface.normals[int(faces[i])]
-        pieces = _collision_pieces(surface, patch, i, thickness, _CONVEX_TOL * r, index, inward)
-        for name, verts in pieces:
+        groups = pieces.covering(patch)
+        for g, verts in zip(groups, pieces.vertices(groups), strict=True):
+            name = f"patch{i}_{g}"
             # a piece under a thin fin is nearly flat (its copies stop inside the fin): MuJoCo
             # refuses its volume, and the object's inertia is explicit anyway
             spec.add_mesh(

@@ -325,7 +325,8 @@ def test_collision_pieces_lie_inside_the_object_and_their_tops_are_its_faces():
     top = np.flatnonzero(surface.normals @ [0, 0, -1] > 0.99)  # the faces turned up
     verts = np.asarray(surface.mesh.vertices, dtype=float)
     faces = np.asarray(surface.mesh.faces, dtype=np.int64)
-    pieces = [v for _, v in scene._collision_pieces(surface, top, 0, thickness, tol)]
+    split = scene.surface_pieces(surface, thickness, tol)
+    pieces = split.vertices(split.covering(top))
     i, j = np.mgrid[0:9, 0:9].reshape(2, -1)
     grid = np.stack([i, j, 8 - i - j], axis=1)[i + j <= 8] / 8  # barycentric samples
     assert pieces
@@ -370,6 +371,19 @@ def test_a_fingertip_patch_holds_exactly_the_faces_within_its_reach(knight_surfa
         least = np.linalg.norm(points - centre, axis=2).min(axis=1)
         edge = np.linalg.norm(tris[rest] - np.roll(tris[rest], 1, axis=1), axis=2).max(axis=1)
         assert (least <= reach + edge / 8).all()
+
+
+def test_the_surface_is_split_into_pieces_once_per_process_whatever_copy_comes(box_surface):
+    # a Ray worker receives a fresh copy of the surface with every task of ten grasps
+    import pickle
+
+    from sim import scene
+
+    first = scene.surface_pieces(box_surface, 1e-4, 1e-7)
+    assert scene.surface_pieces(pickle.loads(pickle.dumps(box_surface)), 1e-4, 1e-7) is first
+    assert scene.surface_pieces(box_surface, 2e-4, 1e-7) is not first  # other pieces
+    covered = np.concatenate([first.groups[g][0] for g in first.covering(range(10))])
+    assert np.isin(np.arange(10), covered).all()
 
 
 def test_placement_refuses_a_finger_in_a_narrow_concavity(knight_surface):
