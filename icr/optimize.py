@@ -216,7 +216,7 @@ def _hull_objective(facets, surface, faces, coverage):
     if coverage == "centroid":
         j = int(np.argmin(facets.distances))
         return facets.distances[j], j
-    reach = surface.generators(faces) @ facets.normals.T  # (k, g, f)
+    reach = surface.estimate_generators(faces) @ facets.normals.T  # (k, g, f)
     best = (np.inf, 0)
     for k in range(len(faces)):
         inc = facets.incident(k)
@@ -344,7 +344,7 @@ def optimize_grasp(
             surface, faces, method, rng, max_iterations, "face", tolerances, floor=floor
         )
     final = hull_facets(surface.wrenches[faces], tolerances)
-    face_q = face_quality(final, surface.generators(faces)) if coverage == "face" else None
+    face_q = face_quality(final, surface.estimate_generators(faces)) if coverage == "face" else None
     return OptimizationResult(
         grasp=Grasp(faces=tuple(int(f) for f in faces), quality=final.quality, face_quality=face_q),
         iterations=len(qualities) - 1 + max(len(face_qualities) - 1, 0),

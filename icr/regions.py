@@ -80,13 +80,14 @@ class Regions:
         )
 
 
-def face_reach_of(surface: ContactSurface, faces, normals) -> np.ndarray:
+def face_reach_of(surface: ContactSurface, faces, normals, *, estimate=False) -> np.ndarray:
     """Least reach of the given faces along each normal, ``(k, f) float``: the smallest
     ``a . w`` over each face's generators (:meth:`ContactSurface.generators`), so that every
-    contact of the face reaches at least that far."""
-    return (surface.generators(np.asarray(faces, dtype=np.int64)) @ np.asarray(normals).T).min(
-        axis=1
-    )
+    contact of the face reaches at least that far; ``estimate``: over the searches' estimate
+    generators instead (:meth:`ContactSurface.estimate_generators`), which prove nothing."""
+    faces = np.asarray(faces, dtype=np.int64)
+    gens = surface.estimate_generators(faces) if estimate else surface.generators(faces)
+    return (gens @ np.asarray(normals).T).min(axis=1)
 
 
 def grow_zone_regions(
@@ -106,9 +107,11 @@ def grow_zone_regions(
         The grasp's faces (always members of their regions).
     zone_normals : sequence of (m_i, 6) float
         The normals of the facets bounding each finger's zone.
-    membership : {"face", "centroid"}
+    membership : {"face", "centroid", "core"}
         A face is in a zone when every one of its generators (every contact on it) is, or when
-        its centroid's wrench is.
+        its centroid's wrench is, or (an estimate) when its estimate generators are
+        (:meth:`ContactSurface.estimate_generators`: on a fingertip surface as built, those of
+        the face's core).
     """
     table = surface.neighbour_table
     valid = surface.valid
@@ -133,7 +136,8 @@ def grow_zone_regions(
                 if membership == "centroid":
                     reach = (surface.wrenches[near] @ normals.T).min(axis=1)
                 else:
-                    reach = face_reach_of(surface, near, normals).min(axis=1)
+                    core = membership == "core"
+                    reach = face_reach_of(surface, near, normals, estimate=core).min(axis=1)
                 near = near[reach >= min_quality]
             frontier = near
             rings.append(frontier)

@@ -65,10 +65,8 @@ class ContactSurface:
     touched : (n, k) int or None
         Fingertip surfaces: the object faces a fingertip centred on each face touches (around
         the features it touches, padded with -1; :mod:`icr.fingertip_field`); the contact
-        wrenches lie in the hull of those faces' corner wrenches. On the surface as built they
-        are sampled on each face's central sixteenth (:data:`SEED_SHRINK`), where a grasp's
-        finger sits; faces split by :meth:`subdivided` are sampled whole. None: the face's
-        own corners.
+        wrenches lie in the hull of those faces' corner wrenches. Sampled on the whole face.
+        None: the face's own corners.
     seedable : (n,) bool or None
         Faces Algorithm 1 and 2 may choose (regions may still grow over the others); None:
         every valid face. On a fingertip surface, those whose contacts' wrenches stay within
@@ -76,11 +74,17 @@ class ContactSurface:
     fingertip : icr.fingertip.FingertipSurface or None
         The fingertip-centre geometry behind a ``"fingertip"`` surface (vertices' contacts).
     contact_generators : icr.generator_table.GeneratorTable or None
-        Fingertip surfaces: wrenches spanning every contact wrench of a fingertip centred on
-        each face (its sampled part, as ``touched``), from the features it touches
+        Fingertip surfaces: wrenches spanning every contact wrench of a fingertip centred
+        anywhere on each face, from the features it touches
         (:func:`icr.fingertip_field.feature_generators`): each vertex or edge contact with the
         directions it really takes, not the normals of every face around it. None: the corner
         wrenches of the ``touched`` faces.
+    core_generators : icr.generator_table.GeneratorTable or None
+        Fingertip surfaces as built: the same for a fingertip centred on each face's central
+        sixteenth (:data:`SEED_SHRINK`), where a grasp's finger sits once the regions are
+        certified; Algorithms 1 and 2 and the tolerance search compare grasps with these
+        (:meth:`estimate_generators`), the guarantee never. Faces split by :meth:`subdivided`
+        carry their whole sets here too. None: the whole faces'.
     units : str
         The unit of the file's coordinates (``mesh`` is in metres): ``"m"``, ``"cm"``, ...
     body : str or None
@@ -107,6 +111,7 @@ class ContactSurface:
     seedable: np.ndarray | None = None
     fingertip: object | None = None
     contact_generators: np.ndarray | None = None
+    core_generators: np.ndarray | None = None
     units: str = "m"
     body: str | None = None
 
@@ -153,10 +158,18 @@ class ContactSurface:
         t = np.where(t < 0, t[:, :1], t)  # pad with the first face: the same hull
         return self.base.vertex_wrenches[t].reshape(len(faces), -1, 6)
 
+    def estimate_generators(self, faces) -> np.ndarray:
+        """:meth:`generators` as the searches use them: on a fingertip surface as built, those
+        of each face's core (:attr:`core_generators`), where the grasp's finger will sit; the
+        guarantee uses :meth:`generators`."""
+        if self.core_generators is None:
+            return self.generators(faces)
+        return self.core_generators.padded(np.asarray(faces, dtype=np.int64))
+
     def generator_affine(self, faces) -> np.ndarray:
-        """``[w; 1]`` of the generators of ``faces`` as columns, face after face,
-        ``(7, k g) float``."""
-        g = self.generators(faces).reshape(-1, 6)
+        """``[w; 1]`` of the estimate generators of ``faces`` (:meth:`estimate_generators`) as
+        columns, face after face, ``(7, k g) float``: Algorithm 2's face objective."""
+        g = self.estimate_generators(faces).reshape(-1, 6)
         return np.vstack([g.T, np.ones(len(g))])
 
     def contact_normals(self, faces) -> list[np.ndarray]:
@@ -394,6 +407,20 @@ class ContactSurface:
             reference_point=self.reference_point,
             torque_length=self.torque_length,
         )
+        # and on the whole face, for the guarantee: regions grow over faces that certification
+        # never splits (fitted zones reach past the split band), and a face admitted by its
+        # core's sets alone was no guarantee for the rest of it (on spot, 8 mm fingertips, 3 of
+        # 14,200 region faces failed the zone test with their whole sets, one by 1.009 Q_r, and
+        # MuJoCo's contact normals left the analysed cones by up to 6.7 degrees)
+        whole = contact_sets(
+            self.mesh,
+            tips.vertices,
+            tips.faces,
+            vertex_contacts=np.asarray(tips.vertex_contacts, dtype=float),
+            vertex_contact_faces=np.asarray(tips.vertex_contact_faces, dtype=np.int64),
+            reference_point=self.reference_point,
+            torque_length=self.torque_length,
+        )
         mesh = tips.to_trimesh()
         normals = -np.asarray(mesh.face_normals, dtype=float)
         area = mesh.area_faces
@@ -411,14 +438,17 @@ class ContactSurface:
             finger_radius=float(tips.finger_radius),
             base=self,
             fingertip=tips,
-            touched=sets.touched,
-            contact_generators=sets.table,
+            touched=whole.touched,
+            contact_generators=whole.table,
+            core_generators=sets.table,
             wrenches=wrenches,
         )
         # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
         # keep Algorithms 1 and 2 off them (the optimum sits where the normal turns fastest)
         every = np.arange(surface.n_faces)
-        spread = np.linalg.norm(surface.generators(every) - wrenches[:, None], axis=2).max(axis=1)
+        spread = np.linalg.norm(surface.estimate_generators(every) - wrenches[:, None], axis=2).max(
+            axis=1
+        )
         return replace(surface, seedable=spread <= MAX_CONTACT_SPREAD)
 
     def subdivided(self, faces, levels: int = 2, *, keep=None):
@@ -481,12 +511,14 @@ class ContactSurface:
         def inherit(values):
             return None if values is None else np.asarray(values)[parent]
 
-        touched = wrenches = generators = None
+        touched = wrenches = generators = cores = None
         children = np.flatnonzero(fresh)
         if self.touched is not None and children.size == 0:  # nothing split: the same faces
             touched, wrenches = self.touched[parent], self.wrenches[parent]
             if self.contact_generators is not None:
                 generators = self.contact_generators.take(parent)
+            if self.core_generators is not None:
+                cores = self.core_generators.take(parent)
         elif self.touched is not None:  # what the new faces touch, sampled again
             from .fingertip_field import contact_sets
 
@@ -499,6 +531,8 @@ class ContactSurface:
             )
             if self.contact_generators is not None:
                 generators = self.contact_generators.take(parent).replaced(children, sets.table)
+            if self.core_generators is not None:  # a split face's estimate is its whole sets
+                cores = self.core_generators.take(parent).replaced(children, sets.table)
             width = max(self.touched.shape[1], sets.touched.shape[1])
             touched = np.full((len(tris), width), -1, dtype=np.int64)
             touched[:, : self.touched.shape[1]] = self.touched[parent]
@@ -525,6 +559,7 @@ class ContactSurface:
             fingertip=self.fingertip,
             touched=touched,
             contact_generators=generators,
+            core_generators=cores,
             seedable=inherit(self.seedable),
             # the central child's centroid is its face's: the same contact, the same wrench,
             # so the grasp's hull is unchanged

@@ -122,16 +122,20 @@ def score_grasp(
     ``"centroid"`` admits a face by its centroid's contact, an estimate of the regions'
     true extent that whole faces cut by a zone boundary would otherwise understate by up to a
     face: the search compares grasps with it, and :func:`certify_regions` measures the one it
-    keeps exactly. ``feasible="face"`` refuses grasps whose face quality is below
-    ``min_quality``; ``"centroid"`` only those whose quality is (the face quality of a
-    fingertip surface's sampled sets is an estimate; certification decides); ``"any"`` none."""
+    keeps exactly; ``"core"`` by its estimate generators (on a fingertip surface as built,
+    those of its core, and the face quality too). ``feasible="face"`` refuses grasps whose
+    face quality is below ``min_quality``; ``"centroid"`` only those whose quality is (the
+    face quality of a fingertip surface's cores is an estimate; certification decides);
+    ``"any"`` none."""
     faces = np.asarray(faces, dtype=np.int64)
     if len(set(faces.tolist())) != len(faces) or not surface.valid[faces].all():
         return None
     facets = hull_facets(surface.wrenches[faces], tolerances)
     if facets is None or facets.quality <= 0:
         return None
-    fq = face_quality(facets, surface.generators(faces))
+    estimate = membership == "core"
+    gens = surface.estimate_generators(faces) if estimate else surface.generators(faces)
+    fq = face_quality(facets, gens)
     if feasible == "face" and fq < min_quality:
         return None
     if feasible == "centroid" and facets.quality < min_quality:
@@ -262,7 +266,7 @@ def _estimate(surface, faces, min_quality, tolerances) -> Candidate | None:
         faces,
         min_quality,
         tolerances,
-        membership="face" if tips else "centroid",
+        membership="core" if tips else "centroid",
         feasible="centroid" if tips else "face",
     )
 

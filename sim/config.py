@@ -207,10 +207,10 @@ class SimConfig:
 
     def patch_radius(self, torque_length: float) -> float:
         """Radius (m) around each fingertip's centre within which the collision geometry is
-        exact: the finger radius plus the largest motion a held object may make (its translation and
-        rotation thresholds, times :data:`sim.trials.SETTLED_REACH` for a grasp deflected by the
-        load that comes to rest), so that a finger never runs off the modelled surface while
-        the verdict can still be "held"."""
+        exact: the finger radius plus the largest motion a held object may make (its
+        translation and rotation thresholds, times :data:`sim.trials.SETTLED_REACH` for a grasp
+        deflected by the load that comes to rest), so that a finger never runs off the modelled
+        surface while the verdict can still be "held"."""
         from .trials import SETTLED_REACH
 
         motion = SETTLED_REACH * (self.max_translation + np.radians(self.max_rotation_deg))

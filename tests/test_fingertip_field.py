@@ -89,12 +89,17 @@ def test_coal_contacts_of_region_points_keep_the_guarantee(name):
 
 
 def test_box_sides_touch_their_own_face(box_surface):
-    """On a flat side of the box a fingertip touches that side only: one object face, whose
-    corner wrenches are those of point contacts there."""
+    """On a flat side of the box a fingertip touches that side only: faces of one plane (the
+    side's triangles around the one touched), whose corner wrenches are those of point
+    contacts there."""
     surface = _fingertip_surface(MODELS / "box.obj", 0.008)
-    sizes = (surface.touched >= 0).sum(axis=1)
     flat = np.abs(np.abs(surface.normals).max(axis=1) - 1) < 1e-9  # faces parallel to a side
-    assert np.median(sizes[flat & surface.valid]) <= 2
+    object_normals = np.round(surface.base.normals, 9)
+    planes = [
+        len(np.unique(object_normals[t[t >= 0]], axis=0))
+        for t in surface.touched[flat & surface.valid]
+    ]
+    assert np.median(planes) == 1
     # the wrench of a face's centroid is the exact contact's: a normal of the box
     n = surface.wrenches[flat & surface.valid, :3]
     np.testing.assert_allclose(np.abs(n).max(axis=1), 1.0, atol=1e-9)

@@ -3,6 +3,8 @@ checked with qhull, and the tolerance compared with Algorithm 2's grasp at the s
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import trimesh
@@ -202,3 +204,52 @@ def test_tolerance_objective_needs_face_coverage(box_surface):
         icr.run_pipeline(box_surface, objective="tolerance", coverage="centroid")
     with pytest.raises(icr.ParameterError, match="objective must be one of"):
         icr.run_pipeline(box_surface, objective="size", coverage="face")
+
+
+@pytest.fixture(scope="module")
+def knight_fingertip_run():
+    """The bundled knight, 4.36 mm fingertips (the main job's), the tolerance objective."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        surface = icr.load_surface(MODELS / "knight.obj")
+    return icr.analyse(
+        surface,
+        finger_radius=0.00436,
+        coverage="face",
+        objective="tolerance",
+        alpha=0.5,
+        seed=0,
+    )
+
+
+def test_every_fingertip_centred_in_a_region_pushes_inside_its_zone(knight_fingertip_run):
+    """The guarantee for the real sphere, checked independently of the contact sets: fingertips
+    centred at every corner and at random points of every region face touch the object at its
+    nearest point (libigl, exact), and each contact's wrench lies in its finger's zone. When
+    faces that certification never split were admitted by the contact sets of their central
+    sixteenth, 28 region faces of this run failed it, a contact reaching only -0.40 Q_r."""
+    import igl
+
+    p = knight_fingertip_run
+    s, q_r = p.surface, p.result.min_quality
+    obj = s.base.mesh
+    ov, of = np.asarray(obj.vertices, dtype=float), np.asarray(obj.faces, dtype=np.int64)
+    tri = np.asarray(s.mesh.vertices)[np.asarray(s.mesh.faces)]
+    rng = np.random.default_rng(5)
+    least = np.inf
+    for region, normals in zip(p.result.regions, p.regions.zone_normals, strict=True):
+        region = np.asarray(region)
+        bary = np.vstack([np.eye(3), rng.dirichlet(np.ones(3), size=6)])  # (9, 3)
+        centres = np.einsum("sk,fkd->fsd", bary, tri[region]).reshape(-1, 3)
+        _, _, near = igl.point_mesh_squared_distance(centres, ov, of)
+        gap = near - centres
+        w = icr.contact_wrenches(
+            near,
+            gap / np.linalg.norm(gap, axis=1, keepdims=True),
+            s.reference_point,
+            s.torque_length,
+        )
+        least = min(least, float((w @ np.asarray(normals).T).min() / q_r))
+    # the analysis's own margin is nil (a region's boundary faces reach Q_r exactly); libigl's
+    # nearest points carry ~1e-15 of rounding
+    assert least >= 1 - 1e-9, least
