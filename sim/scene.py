@@ -473,7 +473,10 @@ class _SurfacePieces:
 
 
 _PIECES: OrderedDict = OrderedDict()  # content key -> _SurfacePieces, the latest few
-_PIECES_KEPT = 2
+# a Ray worker of a batch takes grasp tasks of whichever objects run; keeping only two splits,
+# the 62k-face knight's (148k faces, 25 s to split) was made again and again: its physics took
+# 1,579 s in the batch (8 trials per second)
+_PIECES_KEPT = 6
 
 
 def surface_pieces(surface, thickness, tol) -> _SurfacePieces:
