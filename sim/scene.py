@@ -203,7 +203,7 @@ def _convex_clusters(surface, patch, tol):
         m = normals[seed]
         grp = _Group(verts, tris, normals, nb, seed, m, tol)
         queue = deque([seed])
-        while queue:
+        while queue and len(grp.faces) < _GROUP_FACES:
             f = queue.popleft()
             for g in nb.indices[nb.indptr[f] : nb.indptr[f + 1]].tolist():
                 if g in left:
@@ -215,6 +215,10 @@ def _convex_clusters(surface, patch, tol):
 
 
 _COS_60 = 0.5
+# faces of a group, at most: a growing group checks each new face against all of its own, so a
+# flat side of thousands of faces took minutes to split whole (the refined box's scene, 91 s for
+# four grasps); the rest of the side seeds further groups
+_GROUP_FACES = 256
 
 
 class _Beyond:
