@@ -409,9 +409,9 @@ class ContactSurface:
         )
         # and on the whole face, for the guarantee: regions grow over faces that certification
         # never splits (fitted zones reach past the split band), and a face admitted by its
-        # core's sets alone was no guarantee for the rest of it (on spot, 8 mm fingertips, 3 of
-        # 14,200 region faces failed the zone test with their whole sets, one by 1.009 Q_r, and
-        # MuJoCo's contact normals left the analysed cones by up to 6.7 degrees)
+        # core's sets alone was no guarantee for the rest of it (on spot, 8 mm fingertips,
+        # fingertips centred on 3 of 14,200 region faces touched with wrenches reaching only
+        # 0.031 Q_r, and MuJoCo's contact normals left the analysed cones by up to 6.7 degrees)
         whole = contact_sets(
             self.mesh,
             tips.vertices,
