@@ -142,32 +142,9 @@ def _mass_properties(mesh: trimesh.Trimesh, density: float):
     return float(props.mass), np.asarray(props.center_mass), np.asarray(props.moment_inertia)
 
 
-def _patch_faces(surface, tree, longest, face, centre, reach) -> np.ndarray:
-    """The faces a fingertip centred at ``centre`` can touch once it has moved ``reach - r``
-    relative to the object: those that come within ``reach`` of the centre (every point a sphere
-    of radius ``r`` centred within ``reach - r`` of ``centre`` touches is within ``reach`` of it),
-    with the contact face and its edge neighbours; only faces turned towards the finger: the far
-    side of a thin wall is within reach, and its pieces would poke through the wall under the
-    finger. A ball about the contact point of radius ``reach`` held 2 to 5 times more faces
-    (a flat surface: radius ``sqrt(reach^2 - r^2)`` about the contact, not ``reach``), all
-    beyond the fingertip's reach."""
-    mesh = surface.mesh
-    verts = tree.query_ball_point(centre, r=reach + longest)  # a face within reach has one
-    cand = np.flatnonzero(np.isin(mesh.faces, verts).any(axis=1))
-    tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[cand]]
-    closest = trimesh.triangles.closest_point(tri, np.broadcast_to(centre, (len(cand), 3)))
-    near = np.zeros(surface.n_faces, dtype=bool)
-    near[cand[np.linalg.norm(closest - centre, axis=1) <= reach]] = True
-    nb = surface.neighbours
-    near[nb.indices[nb.indptr[face] : nb.indptr[face + 1]]] = True
-    near &= surface.valid & (surface.normals @ surface.normals[face] > 0)
-    near[face] = True
-    return np.flatnonzero(near)
-
-
-def _convex_clusters(surface, patch, tol):
-    """Split the patch into groups of edge-connected faces, each the top of one convex piece
-    (:class:`_SurfacePieces`), with the direction its piece extends inward.
+def _convex_clusters(surface, tol):
+    """Split the surface's valid faces into groups of edge-connected faces, each the top of one
+    convex piece (:class:`_SurfacePieces`), with the direction its piece extends inward.
 
     A group's surface is convex (every vertex lies on the inner side, within ``tol``, of every
     face of the group), its faces are turned within 60 degrees of its direction, and its
@@ -180,7 +157,7 @@ def _convex_clusters(surface, patch, tol):
 
     The direction is the seed face's inward normal. A group grows ring by ring
     from its seed; a face that would make a notch comes with the faces across the outline
-    edges it makes one at (in the patch or beyond it), for a few rounds (one face at a time,
+    edges it makes one at (faces no group holds yet), for a few rounds (one face at a time,
     a flat grid grew no further than a strip: each triangle on a straight outline makes a
     notch that its neighbour fills). Concave creases split groups.
 
@@ -193,10 +170,10 @@ def _convex_clusters(surface, patch, tol):
     tris = np.asarray(surface.mesh.faces)
     normals = surface.normals
     nb = surface.neighbours
-    left = set(int(f) for f in patch)
-    beyond = _Beyond(surface, patch)
+    faces = np.flatnonzero(surface.valid)
+    left = set(faces.tolist())
     clusters = []
-    for seed in (int(f) for f in patch):
+    for seed in faces.tolist():
         if seed not in left:
             continue
         left.discard(seed)
@@ -207,7 +184,7 @@ def _convex_clusters(surface, patch, tol):
             f = queue.popleft()
             for g in nb.indices[nb.indptr[f] : nb.indptr[f + 1]].tolist():
                 if g in left:
-                    added = grp.add(g, left, beyond)
+                    added = grp.add(g, left)
                     left.difference_update(added)
                     queue.extend(added)
         clusters.append((grp.faces, m))
@@ -215,21 +192,10 @@ def _convex_clusters(surface, patch, tol):
 
 
 _COS_60 = 0.5
-# faces of a group, at most: a growing group checks each new face against all of its own, so a
-# flat side of thousands of faces took minutes to split whole (the refined box's scene, 91 s for
-# four grasps); the rest of the side seeds further groups
+# faces of a group, at most (the rest of a flat side seeds further groups): a growing group
+# checks each new face against all of its own; on the refined box (56k faces, flat sides)
+# 'icr validate' of four grasps took 91 s without the cap, 70 s with it
 _GROUP_FACES = 256
-
-
-class _Beyond:
-    """The valid faces beyond a patch: they may fill a notch of a group at the patch's rim."""
-
-    def __init__(self, surface, patch):
-        self.valid = surface.valid
-        self.patch = set(int(f) for f in patch)
-
-    def __contains__(self, f) -> bool:
-        return f not in self.patch and bool(self.valid[f])
 
 
 class _Group:
@@ -304,10 +270,10 @@ class _Group:
             return False
         return not new_vids or ((verts[new_vids] - a_h) @ n_h).min() >= -tol
 
-    def add(self, g, free, beyond) -> list:
+    def add(self, g, free) -> list:
         """Add face ``g`` if the group stays one convex piece's top, with the faces across the
-        outline edges it would make a notch at (up to a few rounds), from ``free`` or
-        ``beyond`` the patch; the faces added (none when refused)."""
+        outline edges it would make a notch at (up to a few rounds), from ``free`` (those no
+        group holds yet); the faces added (none when refused)."""
         verts, tris, tol = self.verts, self.tris, self.tol
         faces, new_vids, deleted, added = [], [], set(), {}
         todo = [g]
@@ -342,7 +308,7 @@ class _Group:
                 across = self._across(e, f)
                 if across is None or across in faces or across in self.faces:
                     return []
-                if not (across in free or across in beyond):
+                if across not in free:
                     return []
                 if across not in todo:
                     todo.append(across)
@@ -446,11 +412,37 @@ class _SurfacePieces:
     def __init__(self, surface, thickness, tol):
         self.index = _FaceIndex(surface.mesh, thickness)
         self.surface, self.thickness, self.tol = surface, float(thickness), float(tol)
-        self.groups = _convex_clusters(surface, np.flatnonzero(surface.valid), tol)
+        self.groups = _convex_clusters(surface, tol)
+        self.tree = cKDTree(surface.mesh.vertices)
+        self.longest = float(surface.mesh.edges_unique_length.max())
         self.group_of = np.full(surface.n_faces, -1, dtype=np.int64)
         for g, (faces, _) in enumerate(self.groups):
             self.group_of[faces] = g
         self._vertices = {}  # group -> its piece's vertices, made on first use
+
+    def patch(self, face, centre, reach) -> np.ndarray:
+        """The faces a fingertip centred at ``centre`` can touch once it has moved ``reach - r``
+        relative to the object: those that come within ``reach`` of the centre (every point a
+        sphere of radius ``r`` centred within ``reach - r`` of ``centre`` touches is within
+        ``reach`` of it), with the contact face and its edge neighbours; only faces turned
+        towards the finger: the far side of a thin wall is within reach, and its pieces would
+        poke through the wall under the finger. A ball about the contact point of radius
+        ``reach`` held 2 to 5 times more faces (a flat surface: radius ``sqrt(reach^2 - r^2)``
+        about the contact, not ``reach``), all beyond the fingertip's reach."""
+        surface = self.surface
+        mesh = surface.mesh
+        # a face within reach has a vertex within reach plus the longest edge
+        verts = self.tree.query_ball_point(centre, r=reach + self.longest)
+        cand = np.flatnonzero(np.isin(mesh.faces, verts).any(axis=1))
+        tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[cand]]
+        closest = trimesh.triangles.closest_point(tri, np.broadcast_to(centre, (len(cand), 3)))
+        near = np.zeros(surface.n_faces, dtype=bool)
+        near[cand[np.linalg.norm(closest - centre, axis=1) <= reach]] = True
+        nb = surface.neighbours
+        near[nb.indices[nb.indptr[face] : nb.indptr[face + 1]]] = True
+        near &= surface.valid & (surface.normals @ surface.normals[face] > 0)
+        near[face] = True
+        return np.flatnonzero(near)
 
     def covering(self, patch) -> np.ndarray:
         """The groups holding a face of ``patch``, ascending."""
@@ -598,8 +590,6 @@ def build_scene(
         )
     )
     reach = config.patch_radius(surface.torque_length) + sink
-    tree = cKDTree(mesh.vertices)
-    longest = float(mesh.edges_unique_length.max())
     pieces = surface_pieces(surface, thickness, _CONVEX_TOL * r)
     kv = 2 * config.finger_damping_ratio * np.sqrt(config.finger_kp * config.finger_mass)
     for i in range(k):
@@ -631,7 +621,7 @@ def build_scene(
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"touch{i}",
         )
-        patch = _patch_faces(surface, tree, longest, int(faces[i]), centres[i], reach[i])
+        patch = pieces.patch(int(faces[i]), centres[i], reach[i])
         groups = pieces.covering(patch)
         for g, verts in zip(groups, pieces.vertices(groups), strict=True):
             name = f"patch{i}_{g}"

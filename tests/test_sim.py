@@ -11,7 +11,6 @@ import numpy as np
 import pytest
 import trimesh
 from conftest import MODELS, shared_mesh
-from scipy.spatial import cKDTree
 from trimesh.triangles import points_to_barycentric
 
 import icr
@@ -349,8 +348,7 @@ def test_a_fingertip_patch_holds_exactly_the_faces_within_its_reach(knight_surfa
 
     surface = knight_surface
     mesh = surface.mesh
-    tree = cKDTree(mesh.vertices)
-    longest = float(mesh.edges_unique_length.max())
+    pieces = scene.surface_pieces(surface, 0.004 / 16, scene._CONVEX_TOL * 0.004)
     tris = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
     samples, owner = trimesh.sample.sample_surface(mesh, 400_000, seed=1)
     i, j = np.mgrid[0:9, 0:9].reshape(2, -1)
@@ -359,7 +357,7 @@ def test_a_fingertip_patch_holds_exactly_the_faces_within_its_reach(knight_surfa
     rng = np.random.default_rng(3)
     for face in rng.choice(np.flatnonzero(surface.valid), size=5, replace=False):
         centre = surface.points[face] - r * surface.normals[face]
-        patch = scene._patch_faces(surface, tree, longest, int(face), centre, reach)
+        patch = pieces.patch(int(face), centre, reach)
         facing = surface.valid & (surface.normals @ surface.normals[face] > 0)
         near = np.unique(owner[np.linalg.norm(samples - centre, axis=1) <= reach])
         near = near[facing[near]]
