@@ -250,6 +250,9 @@ def test_study_writes_its_report_folder(tmp_path, capsys):
             "1",
             "--directions",
             "12",
+            "--sigmas",
+            "0.3",
+            "5",
             "--out-dir",
             out,
         ],
@@ -264,6 +267,7 @@ def test_study_writes_its_report_folder(tmp_path, capsys):
     # guarantee holds; larger errors leave the regions more often
     assert d["settings"]["finger_radius_m"] == 0.008
     aimed = d["positioning"]["aim_points"]
+    assert d["settings"]["sigma_factors"] == [0.3, 5.0] and len(aimed) == 2
     assert all(p["within_tolerance_below_min"] == 0 for p in aimed)
     assert aimed[0]["inside_regions"] >= aimed[-1]["inside_regions"]
     for name in (

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .common import add_core_options, histogram, load, mesh_arg, nonneg_int
+from .common import add_core_options, histogram, load, mesh_arg, nonneg_int, positive_float
 from .physics_options import add_sim_options, sim_config
 
 
@@ -26,6 +26,13 @@ def add_parser(sub):
         type=nonneg_int,
         default=20,
         help="perturbed grasps simulated per error level (default 20)",
+    )
+    st.add_argument(
+        "--sigmas",
+        type=positive_float,
+        nargs="+",
+        help="positioning errors to test, as multiples of the tolerance "
+        "(default 0.1 0.3 0.5 1 2 3.5 5)",
     )
     st.add_argument("--out-dir", help="report folder (default: MESHNAME-icr-study)")
     add_core_options(st, objective="tolerance", finger_radius="shared")
@@ -100,6 +107,7 @@ def run(args) -> int:
             load(mesh, args),
             alphas=alphas,
             alpha=args.alpha,
+            sigma_factors=tuple(args.sigmas) if args.sigmas else None,
             n=args.samples,
             n_physics=args.physics,
             seed=args.seed,
