@@ -11,6 +11,13 @@ that radius: it never overstates, and it is exact on flat regions.
 The aim point of a region is the point of it farthest from its boundary in that sense, searched
 over the region's face centroids and vertices: the point a robot should aim each finger at.
 The grasp's tolerance is the smallest over its fingers.
+
+Fingertips must also miss each other. On a surface of fingertip centres two spheres of radius
+``r`` overlap exactly when their centres are closer than ``2 r``; fingers that each miss their
+aim point by at most ``t`` keep their centres at least ``d - 2 t`` apart, ``d`` the least
+distance between two aim points. So the tolerance is also at most ``(d - 2 r) / 2`` (zero when
+the aim points themselves are closer than ``2 r``): on the robosuite can (6.4 mm fingertips)
+Algorithm 2's regions put two aim points 11.1 mm apart, and fingertips aimed there overlap.
 """
 
 from __future__ import annotations
@@ -36,21 +43,44 @@ class AimPoints:
     radii : (k,) float, metres
         Distance from each aim point to its region's boundary (a lower bound of the geodesic
         one); ``inf`` for a region without boundary.
+    finger_radius : float, metres
+        Radius of the fingertips centred on the analysed surface (0: point contacts).
     """
 
     points: np.ndarray
     faces: np.ndarray
     radii: np.ndarray
+    finger_radius: float = 0.0
+
+    @property
+    def apart(self) -> float:
+        """The largest miss that keeps every two fingertips apart, ``(d - 2 r) / 2`` for aim
+        points at least ``d`` apart, at least 0 (metres); ``inf`` for point contacts."""
+        if self.finger_radius <= 0 or len(self.points) < 2:
+            return np.inf
+        d = np.linalg.norm(self.points[:, None] - self.points[None], axis=2)
+        d[np.diag_indices(len(d))] = np.inf
+        return max(0.5 * float(d.min()) - self.finger_radius, 0.0)
+
+    @property
+    def region_radius(self) -> float:
+        """The smallest distance from an aim point to its region's boundary (metres)."""
+        return float(self.radii.min())
 
     @property
     def min_radius(self) -> float:
-        """Each finger may miss its aim point by up to this (metres)."""
-        return float(self.radii.min())
+        """Each finger may miss its aim point by up to this (metres): it stays in its region
+        and clear of the other fingertips."""
+        return min(self.region_radius, self.apart)
 
     def to_dict(self) -> dict:
         finite = [float(r) if np.isfinite(r) else None for r in self.radii]
-        low = self.min_radius
-        return {"radii_m": finite, "min_m": low if np.isfinite(low) else None}
+        low, apart = self.min_radius, self.apart
+        return {
+            "radii_m": finite,
+            "min_m": low if np.isfinite(low) else None,
+            "apart_m": apart if np.isfinite(apart) else None,
+        }
 
 
 def _point_segment_distances(points, a, b) -> np.ndarray:
@@ -150,6 +180,7 @@ def aim_points(surface, regions) -> AimPoints:
         points=np.array([f[0] for f in found], dtype=float).reshape(-1, 3),
         faces=np.array([f[1] for f in found], dtype=np.int64),
         radii=np.array([f[2] for f in found], dtype=float),
+        finger_radius=float(surface.finger_radius) if surface.kind == "fingertip" else 0.0,
     )
 
 

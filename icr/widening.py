@@ -74,9 +74,10 @@ class Candidate:
 
     @property
     def score(self) -> tuple[float, float]:
-        """(smallest tolerance, mean tolerance), compared lexicographically."""
+        """(smallest tolerance, fingertips' clearance included; mean distance of the aim
+        points to their regions' boundaries), compared lexicographically."""
         r = np.minimum(self.aims.radii, 1e9)
-        return float(r.min()), float(r.mean())
+        return min(float(r.min()), self.aims.apart), float(r.mean())
 
 
 @dataclass(frozen=True)

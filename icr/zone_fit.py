@@ -208,14 +208,14 @@ def widen_by_fitting(
     grow the regions from the aim points' faces in that fan's zones (whole faces) and measure
     them. A round is kept while it raises the smallest tolerance by more than 1 %.
     """
-    start = aims.min_radius
+    start = aims.region_radius  # the discs' scale (their fingertips' clearance aside)
     if not np.isfinite(start) or start <= 0:
         return None
     best: FittedRegions | None = None
     current, hint, stalled = aims, None, 0
     for _ in range(int(rounds)):
         seeds = [int(f) for f in current.faces]
-        lo, hi, fan = 0.5 * current.min_radius, 2.5 * current.min_radius, None
+        lo, hi, fan = 0.5 * current.region_radius, 2.5 * current.region_radius, None
         radii = [_disc_radii(surface, s, p, hi) for s, p in zip(seeds, current.points, strict=True)]
         for _ in range(_BISECTIONS):
             t = 0.5 * (lo + hi)
@@ -232,7 +232,7 @@ def widen_by_fitting(
         if regions is None:
             break
         measured = aim_points(surface, regions)
-        floor = best.aims.min_radius if best is not None else start
+        floor = (best.aims if best is not None else aims).min_radius
         if measured.min_radius > floor:
             best = FittedRegions(tuple(seeds), tuple(regions), fan, measured)
         if not measured.min_radius > floor * (1 + _ROUND_GAIN):

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import icr
+from icr.errors import RegionError
 from icr.grasp import as_rng
 
 from .placement import ObjectProximity
@@ -250,7 +251,14 @@ def run_study(
     cfg = resolve_config(config, solid, r.min_quality)
     proximity = ObjectProximity(surface.mesh)
     object_proximity = ObjectProximity(solid.mesh)
-    tol = r.tolerance["min_m"] or float(np.linalg.norm(surface.mesh.extents))
+    tol = r.tolerance["min_m"]
+    if tol is None:  # unbounded regions: errors on the object's scale
+        tol = float(np.linalg.norm(surface.mesh.extents))
+    elif not tol > 0:
+        raise RegionError(
+            "the regions state no positioning tolerance (fingertips aimed at their aim points "
+            "touch each other): try a smaller --finger-radius or the tolerance objective"
+        )
     sigmas = [f * tol for f in factors]
     gen = np.random.default_rng(seed)
     directions = direction_set(cfg.n_directions, gen)

@@ -9,7 +9,7 @@ import pytest
 from conftest import MODELS
 
 import icr
-from icr.positioning import region_tolerances
+from icr.positioning import AimPoints, region_tolerances
 
 
 def _top_side(surface):
@@ -144,3 +144,21 @@ def test_clearance_bounds_the_distance_between_region_points(knight_surface):
     pa = np.einsum("nk,nkd->nd", wa, tri[rng.choice(a, 4000)])
     pb = np.einsum("nk,nkd->nd", wa[::-1], tri[rng.choice(b, 4000)])
     assert cdist(pa, pb).min() >= c.lower
+
+
+def test_fingertips_within_the_tolerance_keep_apart():
+    """Spheres of radius r centred within t of aim points at least d apart keep their centres
+    d - 2 t apart: the tolerance is at most (d - 2 r) / 2, and nil when the aim points are
+    closer than a fingertip's diameter; point contacts never collide."""
+    points = np.array([[0.0, 0, 0], [0.030, 0, 0], [0.0, 0.020, 0]])
+    radii = np.array([0.004, 0.005, 0.006])
+    aims = AimPoints(points, np.arange(3), radii, finger_radius=0.008)
+    assert aims.apart == pytest.approx(0.002)  # (20 mm - 16 mm) / 2
+    assert aims.region_radius == 0.004 and aims.min_radius == pytest.approx(0.002)
+    assert aims.to_dict()["min_m"] == pytest.approx(0.002)
+    assert aims.to_dict()["apart_m"] == pytest.approx(0.002)
+    touching = AimPoints(points, np.arange(3), radii, finger_radius=0.011)
+    assert touching.apart == 0.0 and touching.min_radius == 0.0
+    point_contacts = AimPoints(points, np.arange(3), radii)
+    assert point_contacts.apart == np.inf and point_contacts.min_radius == 0.004
+    assert point_contacts.to_dict()["apart_m"] is None

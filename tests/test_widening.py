@@ -253,3 +253,27 @@ def test_every_fingertip_centred_in_a_region_pushes_inside_its_zone(knight_finge
     # the analysis's own margin is nil (a region's boundary faces reach Q_r exactly); libigl's
     # nearest points carry ~1e-15 of rounding
     assert least >= 1 - 1e-9, least
+
+
+def test_fingertips_within_the_tolerance_never_touch_each_other(knight_fingertip_run):
+    """The stated tolerance keeps fingertips apart, checked by brute force: centres at the
+    corners and random points of each region's faces that lie within the tolerance of its
+    aim point stay at least a fingertip's diameter from every other region's."""
+    p = knight_fingertip_run
+    s, r = p.surface, p.surface.finger_radius
+    t = p.result.tolerance["min_m"]
+    assert t > 0 and p.result.tolerance["apart_m"] >= t
+    tri = np.asarray(s.mesh.vertices)[np.asarray(s.mesh.faces)]
+    rng = np.random.default_rng(6)
+    bary = np.vstack([np.eye(3), rng.dirichlet(np.ones(3), size=6)])
+    near = []
+    for region, aim in zip(p.result.regions, np.asarray(p.result.aim_points), strict=True):
+        pts = np.einsum("sk,fkd->fsd", bary, tri[np.asarray(region)]).reshape(-1, 3)
+        near.append(pts[np.linalg.norm(pts - aim, axis=1) <= t])
+    assert all(len(x) for x in near)
+    least = min(
+        float(np.linalg.norm(a[:, None] - b[None], axis=2).min())
+        for i, a in enumerate(near)
+        for b in near[i + 1 :]
+    )
+    assert least >= 2 * r, (least, 2 * r)

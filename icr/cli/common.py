@@ -131,10 +131,17 @@ def tolerance_line(r) -> str:
         f"tolerance   aim at these points; each finger may miss by up to {m * 1e3:.3g} mm{tip}"
     ]
     radii = r.tolerance["radii_m"]
+    apart = r.tolerance.get("apart_m")
+    if apart is not None and apart <= m:  # the clearance, not a region, bounds the miss
+        lines.append(
+            f"            (fingertips that miss by more may touch each other: "
+            f"{apart * 1e3:.3g} mm is half the least distance between aim points less "
+            f"{2 * r.finger_radius * 1e3:.3g} mm)"
+        )
     for i, (p, rad) in enumerate(zip(r.aim_points or (), radii, strict=False)):
         far = "unbounded" if rad is None else f"{rad * 1e3:.3g} mm"
         xyz = ", ".join(f"{x * 1e3:.1f}" for x in p)
-        lines.append(f"  finger {i}  aim ({xyz}) mm, may miss by {far}")
+        lines.append(f"  finger {i}  aim ({xyz}) mm, stays in its region within {far}")
     return "\n".join(lines)
 
 
