@@ -133,14 +133,28 @@ def region_tolerances(surface, seed_faces, regions) -> np.ndarray:
     )
 
 
-def _aim_in_region(surface, region):
-    """(point, face, radius) of the region's candidate farthest from its boundary."""
+@dataclass(frozen=True)
+class _Candidates:
+    """Points of one region that may be its aim point, with lower bounds of their distances to
+    its boundary (exact for the best few) and the boundary's edges."""
+
+    points: np.ndarray
+    faces: np.ndarray
+    radii: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+
+
+def _region_candidates(surface, region) -> _Candidates:
+    """The centroids and vertices of the region's faces, the farthest from its boundary
+    first."""
     region = np.asarray(region, dtype=np.int64)
     verts = np.asarray(surface.mesh.vertices)
     faces = np.asarray(surface.mesh.faces)[region]
     seg = boundary_edges(surface, region)
     if seg.size == 0:
-        return surface.points[region[0]], int(region[0]), np.inf
+        empty = np.empty((0, 3))
+        return _Candidates(surface.points[region[:1]], region[:1], np.array([np.inf]), empty, empty)
     # candidates: the centroids, then the vertices, of the region's faces
     cand = np.vstack([surface.points[region], verts[faces[:, 0]]])
     owner = np.concatenate([region, region])
@@ -155,11 +169,55 @@ def _aim_in_region(surface, region):
     samples = a[rep] + t[:, None] * (b - a)[rep]
     spacing = (lengths / counts)[rep].max()
     near, _ = cKDTree(samples).query(cand)
-    lower = near - spacing / 2
+    lower = np.maximum(near - spacing / 2, 0.0)
     top = np.argsort(-lower)[:_EXACT_CANDIDATES]
     exact = _point_segment_distances(cand[top], a, b).min(axis=1)
-    best = int(np.argmax(exact))
-    return cand[top[best]], int(owner[top[best]]), float(exact[best])
+    lower[top] = exact
+    first = int(top[np.argmax(exact)])  # the farthest, first
+    order = np.concatenate([[first], np.delete(np.arange(len(cand)), first)])
+    return _Candidates(cand[order], owner[order], lower[order], a, b)
+
+
+def _kept_apart(found, finger_radius: float, rounds: int = 64) -> list[int]:
+    """Which candidate of each region to aim at so that the tolerance, fingertips' clearance
+    included (:attr:`AimPoints.min_radius`), is largest: each region's farthest candidate, then
+    while two aim points are what bounds it, the one of them whose move raises it most moves to
+    another of its candidates (coordinate ascent; every value compared is a true bound)."""
+    choice = [0] * len(found)
+    k = len(found)
+
+    def pair_terms(points):
+        d = np.linalg.norm(points[:, None] - points[None], axis=2)
+        d[np.diag_indices(k)] = np.inf
+        return 0.5 * d - finger_radius
+
+    for _ in range(rounds):
+        points = np.array([c.points[i] for c, i in zip(found, choice, strict=True)])
+        radii = np.array([c.radii[i] for c, i in zip(found, choice, strict=True)])
+        pairs = pair_terms(points)
+        value = min(float(radii.min()), float(pairs.min()))
+        if float(pairs.min()) >= float(radii.min()):
+            break  # a region's own boundary bounds it: no move can help
+        i, j = np.unravel_index(np.argmin(pairs), pairs.shape)
+        best = (value, None, None)
+        for m in (int(i), int(j)):
+            others = np.delete(np.arange(k), m)
+            rest = min(
+                float(radii[others].min()),
+                float(pairs[np.ix_(others, others)].min()) if k > 2 else np.inf,
+            )
+            c = found[m]
+            apart = 0.5 * np.linalg.norm(c.points[:, None] - points[others][None], axis=2).min(
+                axis=1
+            )
+            got = np.minimum(np.minimum(c.radii, apart - finger_radius), rest)
+            n = int(np.argmax(got))
+            if got[n] > best[0] * (1 + 1e-9) + 1e-15:
+                best = (float(got[n]), m, n)
+        if best[1] is None:
+            break
+        choice[best[1]] = best[2]
+    return choice
 
 
 def aim_points(surface, regions) -> AimPoints:
@@ -175,12 +233,22 @@ def aim_points(surface, regions) -> AimPoints:
     -------
     AimPoints
     """
-    found = [_aim_in_region(surface, r) for r in regions]
+    finger_radius = float(surface.finger_radius) if surface.kind == "fingertip" else 0.0
+    found = [_region_candidates(surface, r) for r in regions]
+    choice = [0] * len(found)
+    if finger_radius > 0 and len(found) > 1:
+        choice = _kept_apart(found, finger_radius)
+    radii = []
+    for c, i in zip(found, choice, strict=True):
+        exact = np.inf
+        if c.a.size:
+            exact = float(_point_segment_distances(c.points[i : i + 1], c.a, c.b).min())
+        radii.append(exact)
     return AimPoints(
-        points=np.array([f[0] for f in found], dtype=float).reshape(-1, 3),
-        faces=np.array([f[1] for f in found], dtype=np.int64),
-        radii=np.array([f[2] for f in found], dtype=float),
-        finger_radius=float(surface.finger_radius) if surface.kind == "fingertip" else 0.0,
+        points=np.array([c.points[i] for c, i in zip(found, choice, strict=True)]).reshape(-1, 3),
+        faces=np.array([c.faces[i] for c, i in zip(found, choice, strict=True)], dtype=np.int64),
+        radii=np.array(radii, dtype=float),
+        finger_radius=finger_radius,
     )
 
 

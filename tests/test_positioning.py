@@ -162,3 +162,21 @@ def test_fingertips_within_the_tolerance_keep_apart():
     point_contacts = AimPoints(points, np.arange(3), radii)
     assert point_contacts.apart == np.inf and point_contacts.min_radius == 0.004
     assert point_contacts.to_dict()["apart_m"] is None
+
+
+def test_aim_points_move_apart_when_fingertips_would_touch(box_surface):
+    """Two strips of the box's top side, 40 and 50 mm wide (x < -0.02 m, x > 0.01 m), with
+    fingertips of 30 mm: the strips' middles are 20 and 25 mm from their rims but 75 mm or less
+    apart, so fingertips aimed there leave at most 7.5 mm of clearance; aiming them apart along
+    the strips (y) reaches the left strip's own 20 mm, the best any pair of aim points gives."""
+    from dataclasses import replace
+
+    side = _top_side(box_surface)
+    x = box_surface.mesh.triangles[side][:, :, 0]
+    left = side[(x <= -0.02 + 1e-12).all(axis=1)]
+    right = side[(x >= 0.01 - 1e-12).all(axis=1)]
+    tips = replace(box_surface, kind="fingertip", finger_radius=0.03)
+    aims = icr.aim_points(tips, [left, right])
+    assert aims.min_radius == pytest.approx(0.02, abs=1e-12)
+    assert aims.apart >= aims.min_radius
+    assert np.linalg.norm(aims.points[0] - aims.points[1]) >= 2 * (0.03 + aims.min_radius)
