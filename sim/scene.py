@@ -518,6 +518,12 @@ def build_scene(
         Also add the whole mesh as a visual geom (for the MJCF export and viewers); it plays
         no part in the dynamics.
     """
+    if surface.kind == "refined" and surface.source_faces is not None:
+        # the same solid as its input mesh, whose faces hold the refined ones: collide with
+        # those (splitting the box's refined surface, 56,458 faces, into pieces took 38 s;
+        # its 3,422 input faces, well under one)
+        faces = surface.source_faces[np.asarray(faces, dtype=np.int64)]
+        surface = surface.root
     mesh = surface.mesh
     r = float(config.finger_radius)
     k = len(points)
