@@ -211,6 +211,9 @@ def clearance_lines(p) -> list[str]:
             f"{c.lower * 1e3:.3g} mm apart (twice the radius is {2 * r * 1e3:.3g} mm)"
         ]
     how = "overlap for some placements" if c.upper < 2 * r else "may overlap"
+    tol = p.result.tolerance or {}
+    if tol.get("min_m") and tol.get("apart_m") is not None and tol["apart_m"] >= tol["min_m"]:
+        how += ", never within the tolerance of their aim points"
     return [
         f"clearance   regions {i} and {j} come within {c.upper * 1e3:.3g} mm of each other: "
         f"fingertips of radius {r * 1e3:.3g} mm centred there {how}"
