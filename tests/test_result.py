@@ -125,6 +125,30 @@ def test_bad_result_files(tmp_path):
         icr.load_result(bad)
 
 
+def _check_tolerance(d, analysed):
+    """The tolerance from the files alone: each radius is the aim point's distance to its
+    region's boundary edges (edges of one region face only; trimesh's segment closest points),
+    ``apart_m`` half the least distance between aim points less the fingertip radius (scipy's
+    pdist), and ``min_m`` the least of them."""
+    from scipy.spatial.distance import pdist
+
+    tol = d["tolerance"]
+    for aim, region, radius in zip(d["aim_points"], d["regions"], tol["radii_m"], strict=True):
+        edges = np.sort(analysed.faces[region][:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        uniq, count = np.unique(edges, axis=0, return_counts=True)
+        seg = analysed.vertices[uniq[count == 1]]
+        ab = seg[:, 1] - seg[:, 0]
+        t = np.clip(
+            np.einsum("kd,kd->k", aim - seg[:, 0], ab) / np.einsum("kd,kd->k", ab, ab), 0, 1
+        )
+        far = np.linalg.norm(seg[:, 0] + t[:, None] * ab - aim, axis=1).min()
+        assert radius == pytest.approx(far, abs=1e-12)
+    r = d["surface"]["finger_radius_m"]
+    apart = pdist(np.array(d["aim_points"])).min() / 2 - r
+    assert tol["apart_m"] == pytest.approx(max(apart, 0.0), abs=1e-12)
+    assert tol["min_m"] == pytest.approx(min(min(tol["radii_m"]), tol["apart_m"]), abs=1e-15)
+
+
 @pytest.mark.parametrize("objective", ["quality", "tolerance"])
 def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
     """A fingertip result names its surface of centres and the object as analysed: with trimesh
@@ -152,6 +176,7 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
         tri = analysed.triangles[region]
         near = trimesh.triangles.closest_point(tri, np.tile(aim, (len(tri), 1)))
         assert np.linalg.norm(near - aim, axis=1).min() < 1e-12
+    _check_tolerance(d, analysed)
     # the patches index the object's faces as analysed: the box refined, written beside
     solid = path.parent / d["surface"]["object_path"]
     assert hashlib.sha256(solid.read_bytes()).hexdigest() == d["surface"]["object_sha256"]
