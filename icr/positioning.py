@@ -17,7 +17,8 @@ Fingertips must also miss each other. On a surface of fingertip centres two sphe
 aim point by at most ``t`` keep their centres at least ``d - 2 t`` apart, ``d`` the least
 distance between two aim points. So the tolerance is also at most ``(d - 2 r) / 2`` (zero when
 the aim points themselves are closer than ``2 r``): on the robosuite can (6.4 mm fingertips)
-Algorithm 2's regions put two aim points 11.1 mm apart, and fingertips aimed there overlap.
+the tolerance objective's regions, before this bound, put two aim points 11.1 mm apart, and
+fingertips aimed there overlapped.
 """
 
 from __future__ import annotations
