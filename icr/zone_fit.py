@@ -162,8 +162,8 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
 
     Relaxed over all faces at once until nothing changes: ``r = max(near, min(r, r of the
     neighbours))``; each pass carries the radii one ring further."""
-    tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]  # (f, 3, 3)
-    near = np.linalg.norm(tri - np.asarray(point), axis=2).min(axis=1)
+    corner = np.linalg.norm(np.asarray(surface.mesh.vertices) - np.asarray(point), axis=1)
+    near = corner[np.asarray(surface.mesh.faces)].min(axis=1)
     sub = np.flatnonzero((near <= limit) & surface.valid)
     radius = np.full(surface.n_faces, np.inf)
     radius[seed] = 0.0  # a disc always holds its aim point's face
