@@ -328,3 +328,24 @@ def test_validate_reads_a_fingertip_result_from_its_files(tmp_path, capsys):
     s = json.loads(out.read_text())["summary"]
     assert s["icr"]["placed"] == 2 and s["control"]["sampled"] == 3
     assert s["control"]["held_all_directions"] == 0
+
+
+def test_the_tolerance_line_says_when_the_fingertips_clearance_bounds_it():
+    """Aim points 18 mm apart with 16 mm fingertips: each finger may miss by 1 mm, not by its
+    region's 3 mm, and the line says why; aim points closer than a diameter state nothing."""
+    from types import SimpleNamespace
+
+    from icr.cli.common import tolerance_line
+
+    def line(apart):
+        tol = {"radii_m": [0.003, 0.004], "min_m": min(0.003, apart), "apart_m": apart}
+        r = SimpleNamespace(
+            tolerance=tol, finger_radius=0.008, aim_points=[(0, 0, 0), (0.018, 0, 0)]
+        )
+        return tolerance_line(r)
+
+    text = line(0.001)
+    assert "may miss by up to 1 mm" in text and "two aim points are 18 mm apart" in text
+    assert "stays in its region within 3 mm" in text
+    assert "closer than the fingertips' diameter, 16 mm" in line(0.0)
+    assert "touch each other" not in line(0.005)  # the regions bound it: nothing to add

@@ -133,10 +133,14 @@ def tolerance_line(r) -> str:
     radii = r.tolerance["radii_m"]
     apart = r.tolerance.get("apart_m")
     if apart is not None and apart <= m:  # the clearance, not a region, bounds the miss
+        across = 2 * r.finger_radius
         lines.append(
-            f"            (fingertips that miss by more may touch each other: "
-            f"{apart * 1e3:.3g} mm is half the least distance between aim points less "
-            f"{2 * r.finger_radius * 1e3:.3g} mm)"
+            f"            (fingertips that miss by more may touch each other: two aim points are "
+            f"{(across + 2 * apart) * 1e3:.3g} mm apart, the fingertips {across * 1e3:.3g} mm "
+            "across)"
+            if apart > 0
+            else "            (fingertips aimed at two of these points touch each other: they "
+            f"are closer than the fingertips' diameter, {across * 1e3:.3g} mm)"
         )
     for i, (p, rad) in enumerate(zip(r.aim_points or (), radii, strict=False)):
         far = "unbounded" if rad is None else f"{rad * 1e3:.3g} mm"
