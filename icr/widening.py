@@ -97,6 +97,8 @@ class WideningResult:
     seconds : float
     ranked : tuple of Grasp
         The best few grasps met, best first by the estimate, for exact measurement.
+    starts : tuple of Grasp
+        The grasps the search started from, Algorithm 2's first.
     """
 
     grasp: Grasp
@@ -105,6 +107,7 @@ class WideningResult:
     evaluations: int
     seconds: float
     ranked: tuple[Grasp, ...] = ()
+    starts: tuple[Grasp, ...] = ()
 
 
 def score_grasp(
@@ -389,6 +392,7 @@ def widen_regions(
         evaluations=counter[0],
         seconds=time.perf_counter() - t0,
         ranked=tuple(ranked[:_CERTIFIED]),
+        starts=tuple(starts),
     )
 
 
@@ -409,7 +413,7 @@ def extra_starts(surface, n_starts: int, rng, *, method="first", tolerances=DEFA
     return out
 
 
-def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 2, seed=0, levels: int = 2):
+def tolerance_tradeoff(pipeline, *, alphas, n_starts: int | None = None, seed=0, levels: int = 2):
     """Guaranteed tolerance against ``Q_r``: for each alpha, the smallest tolerance of the
     certified regions of Algorithm 2's grasp (objective "quality") and of the widest grasp the
     tolerance objective finds (objective "tolerance"), both at ``Q_r = alpha * Q``.
@@ -419,8 +423,11 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 2, seed=0, levels: i
     pipeline : icr.Pipeline
         A run with face coverage: its searched surface, Algorithm 2's grasp and ``Q``.
     alphas : sequence of float in (0, 1]
-    n_starts : int
-        Further random starts, made once and shared by every alpha.
+    n_starts : int, optional
+        Further random starts, made once and shared by every alpha. By default those of the
+        pipeline's own tolerance objective, whose result is then the row at its alpha (another
+        set of starts gave another width: on the YCB mug, 8 mm fingertips, 2.19 mm at the
+        pipeline's alpha 0.5 beside its 1.97), else 2.
     seed : int
     levels : int
         Splits of the faces about the regions when they are measured.
@@ -433,12 +440,29 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int = 2, seed=0, levels: i
     """
     surface = pipeline.searched if pipeline.searched is not None else pipeline.surface
     grasp = pipeline.optimization.grasp
-    q = pipeline.result.quality
+    r = pipeline.result
+    q = r.quality
     gen = np.random.default_rng([seed, 7])
-    starts = [grasp, *extra_starts(surface, n_starts, gen)]
+    own = n_starts is None and pipeline.widening is not None and pipeline.widening.starts
+    if own:
+        starts = list(pipeline.widening.starts)
+    else:
+        starts = [grasp, *extra_starts(surface, 2 if n_starts is None else n_starts, gen)]
     rows = []
     for alpha in alphas:
         check_range("alpha", alpha, low=0, low_open=True, high=1)
+        if own and float(alpha) == r.alpha:  # the pipeline's own run
+            t = r.timings_s
+            rows.append(
+                {
+                    "alpha": float(alpha),
+                    "min_quality": r.min_quality,
+                    "quality_tolerance_m": r.history["certified_tolerance_m"]["algorithm_2"],
+                    "tolerance_m": r.tolerance["min_m"],
+                    "seconds": t.get("tolerance_search", 0.0) + t.get("certification", 0.0),
+                }
+            )
+            continue
         t0 = time.perf_counter()
         q_r = float(alpha) * q
         wide = widen_regions(surface, starts, q_r, rng=gen)

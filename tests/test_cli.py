@@ -349,3 +349,32 @@ def test_the_tolerance_line_says_when_the_fingertips_clearance_bounds_it():
     assert "stays in its region within 3 mm" in text
     assert "closer than the fingertips' diameter, 16 mm" in line(0.0)
     assert "touch each other" not in line(0.005)  # the regions bound it: nothing to add
+
+
+def test_tradeoff_row_at_the_runs_alpha_is_the_printed_tolerance(tmp_path, capsys):
+    """``--tradeoff`` with the tolerance objective reuses the run's starts: at the run's own
+    alpha its table states the tolerance the command printed, not another search's."""
+    out = tmp_path / "box.json"
+    code, stdout, err = _run(
+        [
+            "regions",
+            MODELS / "box.obj",
+            "--coverage",
+            "face",
+            "--alpha",
+            "0.5",
+            "--objective",
+            "tolerance",
+            "--tradeoff",
+            "--tradeoff-alphas",
+            "0.5",
+            "--out",
+            out,
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    tol = json.loads(out.read_text())["tolerance"]["min_m"]
+    row = (tmp_path / "box-tradeoff.md").read_text().splitlines()[2].split("|")
+    assert float(row[1]) == 0.5 and float(row[4]) == pytest.approx(tol * 1e3, rel=1e-2)
+    assert f"may miss by up to {tol * 1e3:.3g} mm" in stdout

@@ -182,6 +182,20 @@ def test_tradeoff_fits_zones_and_never_narrows(ellipsoid_fitted):
     assert rows[0]["min_quality"] == pytest.approx(ellipsoid_fitted.result.min_quality, rel=1e-12)
 
 
+def test_tradeoff_at_the_pipelines_alpha_is_its_result(ellipsoid_fitted):
+    """By default the trade-off uses the tolerance objective's own starts, and its row at the
+    pipeline's alpha is the pipeline's result (random starts of their own gave another width
+    at the same alpha, which a user reads as a contradiction); other alphas are measured."""
+    from icr.widening import tolerance_tradeoff
+
+    r = ellipsoid_fitted.result
+    rows = tolerance_tradeoff(ellipsoid_fitted, alphas=[0.5, 0.25])
+    assert rows[0]["tolerance_m"] == r.tolerance["min_m"]
+    assert rows[0]["quality_tolerance_m"] == r.history["certified_tolerance_m"]["algorithm_2"]
+    assert rows[1]["min_quality"] == pytest.approx(0.5 * r.min_quality, rel=1e-12)
+    assert rows[1]["tolerance_m"] >= rows[1]["quality_tolerance_m"] > 0
+
+
 def test_disc_radii_match_growing_each_disc(knight_surface):
     """The bottleneck radii against their definition: for each radius t, the faces reached from
     the seed over edge neighbours through valid faces with a vertex within t (the seed always)."""

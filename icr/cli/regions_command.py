@@ -76,7 +76,9 @@ def _write_tradeoff(p, out: Path, args):
     from ..plots import plot_tradeoff
     from ..widening import tolerance_tradeoff
 
-    rows = tolerance_tradeoff(p, alphas=args.tradeoff_alphas, n_starts=args.starts, seed=args.seed)
+    # the tolerance objective's own starts (its result is the row at its alpha), else --starts
+    n_starts = None if p.widening is not None else args.starts
+    rows = tolerance_tradeoff(p, alphas=args.tradeoff_alphas, n_starts=n_starts, seed=args.seed)
     table = [
         "| alpha | Q_r | tolerance, objective quality (mm) | tolerance, objective tolerance (mm) |",
         "|---|---|---|---|",
