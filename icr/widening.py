@@ -76,8 +76,7 @@ class Candidate:
     def score(self) -> tuple[float, float]:
         """(smallest tolerance, fingertips' clearance included; mean distance of the aim
         points to their regions' boundaries), compared lexicographically."""
-        r = np.minimum(self.aims.radii, 1e9)
-        return min(float(r.min()), self.aims.apart), float(r.mean())
+        return min(self.aims.min_radius, 1e9), float(np.minimum(self.aims.radii, 1e9).mean())
 
 
 @dataclass(frozen=True)

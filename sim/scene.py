@@ -469,9 +469,9 @@ class _SurfacePieces:
 
 
 _PIECES: OrderedDict = OrderedDict()  # content key -> _SurfacePieces, the latest few
-# a Ray worker of a batch takes grasp tasks of whichever objects run; keeping only two splits,
-# the 62k-face knight's (148k faces, 25 s to split) was made again and again: its physics took
-# 1,579 s in the batch (8 trials per second)
+# a Ray worker of a batch takes grasp tasks of whichever objects run, and with only two splits
+# kept it may split an object again for each task (the 62k-face knight's refined surface took
+# 25 s; the knight's row took 26.9 min of a 27 min batch, a re-split suspected, not traced)
 _PIECES_KEPT = 6
 
 
@@ -521,7 +521,7 @@ def build_scene(
     if surface.kind == "refined" and surface.source_faces is not None:
         # the same solid as its input mesh, whose faces hold the refined ones: collide with
         # those (splitting the box's refined surface, 56,458 faces, into pieces took 38 s;
-        # its 3,422 input faces, well under one)
+        # 'icr validate' of four box grasps went from 70 s to 6.7 s with its 3,422 faces)
         faces = surface.source_faces[np.asarray(faces, dtype=np.int64)]
         surface = surface.root
     mesh = surface.mesh

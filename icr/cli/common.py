@@ -215,8 +215,7 @@ def clearance_lines(p) -> list[str]:
             f"{c.lower * 1e3:.3g} mm apart (twice the radius is {2 * r * 1e3:.3g} mm)"
         ]
     how = "overlap for some placements" if c.upper < 2 * r else "may overlap"
-    tol = p.result.tolerance or {}
-    if tol.get("min_m") and tol.get("apart_m") is not None and tol["apart_m"] >= tol["min_m"]:
+    if (p.result.tolerance or {}).get("min_m"):  # the tolerance keeps fingertips apart
         how += ", never within the tolerance of their aim points"
     return [
         f"clearance   regions {i} and {j} come within {c.upper * 1e3:.3g} mm of each other: "
