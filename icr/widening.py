@@ -61,6 +61,8 @@ BOUNDARY_LEVELS = 3  # further splits of the faces just outside certified region
 _PRE_FIT_LEVELS = 1  # boundary splits of each certified grasp's regions before fitting
 _FIT_FINALS = 2  # the widest fitted regions whose boundaries are then split further
 _LEVEL_GAIN = 0.01  # ... while each raises the smallest tolerance by more than this fraction
+_REFITS = 2  # further fits of the widest fitted regions' zones, at most, ...
+_REFIT_LEVELS = 2  # ... each followed by this many boundary splits, at most
 
 
 @dataclass(frozen=True)
@@ -699,6 +701,32 @@ def fit_zones(cert: Certified, tolerances: Tolerances = DEFAULT_TOLERANCES) -> C
     )
 
 
+def _refit(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certified:
+    """Fitted regions fitted again (:func:`fit_zones`) on their split surface, their boundaries
+    then split ``levels`` more times, while a cycle raises the smallest tolerance by more than
+    1 %, at most ``_REFITS`` times.
+
+    A fit grows discs of whole faces, which reach beyond their radius by up to a face, and each
+    disc's every contact must lie in its zone; on faces split about the regions the discs are
+    nearer true discs, so the fan fitted to them reaches further. Measured with 8 mm fingertips
+    at alpha 0.5 (``scripts/tolerance_table.py``): the YCB mug 1.97 -> 2.34 mm, banana 2.52 ->
+    2.97, power drill 2.77 -> 2.91; two cycles of two splits gave the same widths as three of
+    three, in 23 s for the mug instead of 33 s."""
+    for _ in range(_REFITS):
+        again = fit_zones(cert, tolerances)
+        if again is cert:  # the fit found no wider regions
+            break
+        again = replace(
+            refine_boundary(again, levels, keep=keep), hull_tolerance=cert.hull_tolerance
+        )
+        gained = again.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN)
+        if again.aims.min_radius > cert.aims.min_radius:
+            cert = again
+        if not gained:
+            break
+    return cert
+
+
 def certify_best(
     surface,
     reference: Grasp,
@@ -764,6 +792,8 @@ def certify_best(
             c = refine_boundary(c, boundary_levels, keep=keep)
             if c.aims.min_radius > widest.aims.min_radius:
                 widest = c
+        if widest.zones == "fitted" and splits:
+            widest = _refit(widest, min(_REFIT_LEVELS, boundary_levels), keep, tolerances)
         return widest, refined
     best = first
     for c in found[1:]:

@@ -11,6 +11,7 @@ from reference import quality_qhull
 from scipy.optimize import linprog
 
 import icr
+from icr.numerics import DEFAULT_TOLERANCES
 from icr.quality import hull_facets
 from icr.zone_fit import ZoneFan, fit_fan, max_margin_normal, spanning_weight
 
@@ -79,17 +80,49 @@ def test_the_fitted_zone_theorem_on_random_fans():
 
 
 @pytest.fixture(scope="module")
-def ellipsoid_fitted(tmp_path_factory):
+def ellipsoid_surface(tmp_path_factory):
     """A smooth 5 x 4 x 3 cm ellipsoid, point contacts: its regions are limited by their zones
     (not by scan noise), so fitting them widens them."""
     mesh = trimesh.creation.icosphere(subdivisions=2)
     mesh.apply_scale([0.05, 0.04, 0.03])
     path = tmp_path_factory.mktemp("ellipsoid") / "ellipsoid.obj"
     mesh.export(path)
-    surface = icr.prepare_surface(icr.load_surface(path), coverage="face")
+    return icr.prepare_surface(icr.load_surface(path), coverage="face")
+
+
+@pytest.fixture(scope="module")
+def ellipsoid_fitted(ellipsoid_surface):
     return icr.run_pipeline(
-        surface, alpha=0.5, seed=0, coverage="face", objective="tolerance", n_starts=1
+        ellipsoid_surface, alpha=0.5, seed=0, coverage="face", objective="tolerance", n_starts=1
     )
+
+
+def test_refitting_on_split_faces_widens_and_keeps_the_premises(ellipsoid_surface):
+    """Fitted regions fitted again once their boundaries are split (``_refit``) are never
+    narrower, still record the hull zones' tolerance from before any fit, and meet the fitted
+    zone theorem's premises: a positively spanning fan, every corner of every region face in
+    its finger's zone."""
+    from icr.optimize import optimize_grasp
+    from icr.search import find_force_closure_grasp
+    from icr.widening import _refit, certify_regions, fit_zones, refine_boundary
+
+    s = ellipsoid_surface
+    start = find_force_closure_grasp(s, n_fingers=7, rng=0).grasp
+    grasp = optimize_grasp(s, start, coverage="face", rng=0).grasp
+    q_r = 0.5 * grasp.face_quality
+    cert = certify_regions(s, grasp, q_r, boundary_levels=1)
+    fitted = refine_boundary(fit_zones(cert), 2)
+    assert fitted.zones == "fitted" and fitted.hull_tolerance == cert.aims.min_radius
+    again = _refit(fitted, 2, keep=(), tolerances=DEFAULT_TOLERANCES)
+    assert again.zones == "fitted" and again.hull_tolerance == cert.aims.min_radius
+    assert again.aims.min_radius >= fitted.aims.min_radius
+    zones = again.regions.zone_normals
+    fan = np.vstack([zones[1][:1], zones[0]])
+    assert spanning_weight(fan) > 0
+    for k, region in enumerate(again.regions.faces):
+        np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
+        corners = again.surface.vertex_wrenches[np.asarray(region)].reshape(-1, 6)
+        assert (corners @ zones[k].T).min() >= q_r
 
 
 def test_fitted_zones_widen_the_ellipsoid(ellipsoid_fitted):
