@@ -710,8 +710,8 @@ def _refit(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certif
     disc's every contact must lie in its zone; on faces split about the regions the discs are
     nearer true discs, so the fan fitted to them reaches further. Measured with 8 mm fingertips
     at alpha 0.5 (``scripts/tolerance_table.py``): the YCB mug 1.97 -> 2.34 mm, banana 2.52 ->
-    2.97, power drill 2.77 -> 2.91; two cycles of two splits gave the same widths as three of
-    three, in 23 s for the mug instead of 33 s."""
+    2.96, power drill 2.77 -> 2.91, and no object narrower; two cycles of two splits gave the
+    same widths as three of three on the mug, banana and drill, in less time."""
     for _ in range(_REFITS):
         again = fit_zones(cert, tolerances)
         if again is cert:  # the fit found no wider regions

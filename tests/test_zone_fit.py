@@ -97,7 +97,7 @@ def ellipsoid_fitted(ellipsoid_surface):
     )
 
 
-def test_refitting_on_split_faces_widens_and_keeps_the_premises(ellipsoid_surface):
+def test_refitting_on_split_faces_never_narrows_and_keeps_the_premises(ellipsoid_surface):
     """Fitted regions fitted again once their boundaries are split (``_refit``) are never
     narrower, still record the hull zones' tolerance from before any fit, and meet the fitted
     zone theorem's premises: a positively spanning fan, every corner of every region face in
