@@ -114,8 +114,11 @@ def test_refitting_on_split_faces_never_narrows_and_keeps_the_premises(ellipsoid
     fitted = refine_boundary(fit_zones(cert), 2)
     assert fitted.zones == "fitted" and fitted.hull_tolerance == cert.aims.min_radius
     again = _refit(fitted, 2, keep=(), tolerances=DEFAULT_TOLERANCES)
+    # here the second fit is kept (1.642 -> 1.644 mm, deterministic): the premises checked
+    # below are the refitted regions', not the first fit's again
+    assert again is not fitted
     assert again.zones == "fitted" and again.hull_tolerance == cert.aims.min_radius
-    assert again.aims.min_radius >= fitted.aims.min_radius
+    assert again.aims.min_radius > fitted.aims.min_radius
     zones = again.regions.zone_normals
     fan = np.vstack([zones[1][:1], zones[0]])
     assert spanning_weight(fan) > 0
