@@ -8,9 +8,13 @@ least as long as the straight segment from ``x`` to where it crosses. So the Euc
 from ``x`` to the region's boundary edges (edges of only one region face) is a lower bound of
 that radius: it never overstates, and it is exact on flat regions.
 
-The aim point of a region is the point of it farthest from its boundary in that sense, searched
-over the region's face centroids and vertices: the point a robot should aim each finger at.
-The grasp's tolerance is the smallest over its fingers.
+The aim point of a region is the point of it farthest from its boundary in that sense: the
+point a robot should aim each finger at. It is searched over the region's face centroids and
+vertices, then over a grid of 91 points on each face about the best eight of them (the farthest
+point is where three boundary edges are equally far, inside a face; on the drill's regions,
+8 mm fingertips, the grid put the aim points 0 to 0.14 mm farther from the boundary). Every
+value is a true distance of a point of the region, so the search may miss the farthest point
+by a grid step but never overstates. The grasp's tolerance is the smallest over its fingers.
 
 Fingertips must also miss each other. On a surface of fingertip centres two spheres of radius
 ``r`` overlap exactly when their centres are closer than ``2 r``; fingers that each miss their
@@ -29,6 +33,20 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 _EXACT_CANDIDATES = 32  # candidates whose distance is computed exactly after the screen
+_FINE_AROUND = 8  # best candidates about which the faces are searched finely
+_FINE_DIVISIONS = 12  # ... at points of this barycentric grid on each face
+_FINE_EXACT = 256  # fine points whose distance is computed exactly, at most
+_FINE_GRID = (
+    np.array(
+        [
+            (i, j, _FINE_DIVISIONS - i - j)
+            for i in range(_FINE_DIVISIONS + 1)
+            for j in range(_FINE_DIVISIONS + 1 - i)
+        ],
+        dtype=float,
+    )
+    / _FINE_DIVISIONS
+)
 
 
 @dataclass(frozen=True)
@@ -146,9 +164,31 @@ class _Candidates:
     b: np.ndarray
 
 
-def _region_candidates(surface, region) -> _Candidates:
-    """The centroids and vertices of the region's faces, the farthest from its boundary
-    first."""
+def _screened(points, a, b, lengths, step, most, *, every_contender: bool = False):
+    """Lower bounds of the distances from ``points`` to the segments ``a``-``b``: the distance
+    to samples spaced at most ``step`` along every segment, less half their spacing. The
+    ``most`` best bounds are then measured exactly, or with ``every_contender`` the points that
+    may be the farthest first (their distance to a sample, an upper bound, above the best lower
+    bound), ``most`` at most; returns ``(lower, exact)``, ``exact`` the indices measured."""
+    counts = np.maximum(1, np.ceil(lengths / step).astype(int))
+    t = np.concatenate([(np.arange(c) + 0.5) / c for c in counts])
+    rep = np.repeat(np.arange(len(a)), counts)
+    samples = a[rep] + t[:, None] * (b - a)[rep]
+    spacing = float((lengths / counts).max())
+    upper, _ = cKDTree(samples).query(points)
+    lower = np.maximum(upper - spacing / 2, 0.0)
+    exact = np.argsort(-lower)[:most]
+    if every_contender:
+        maybe = np.flatnonzero(upper >= lower.max())
+        first = maybe[np.argsort(-upper[maybe])[:most]]
+        exact = np.concatenate([first, exact[~np.isin(exact, first)]])[:most]
+    lower[exact] = _point_segment_distances(points[exact], a, b).min(axis=1)
+    return lower, exact
+
+
+def _region_candidates(surface, region, within_faces: bool = True) -> _Candidates:
+    """The centroids and vertices of the region's faces, and (``within_faces``) grid points on
+    the faces about the best of them, the farthest from its boundary first."""
     region = np.asarray(region, dtype=np.int64)
     verts = np.asarray(surface.mesh.vertices)
     faces = np.asarray(surface.mesh.faces)[region]
@@ -160,21 +200,33 @@ def _region_candidates(surface, region) -> _Candidates:
     cand = np.vstack([surface.points[region], verts[faces[:, 0]]])
     owner = np.concatenate([region, region])
     a, b = verts[seg[:, 0]], verts[seg[:, 1]]
-    # screen: distance to points spaced at most `step` along every boundary edge, less step / 2,
-    # is a lower bound of the distance to the edges; the best few are then measured exactly
     lengths = np.linalg.norm(b - a, axis=1)
     step = max(float(np.median(lengths)), 1e-12)
-    counts = np.maximum(1, np.ceil(lengths / step).astype(int))
-    t = np.concatenate([(np.arange(c) + 0.5) / c for c in counts])
-    rep = np.repeat(np.arange(len(seg)), counts)
-    samples = a[rep] + t[:, None] * (b - a)[rep]
-    spacing = (lengths / counts)[rep].max()
-    near, _ = cKDTree(samples).query(cand)
-    lower = np.maximum(near - spacing / 2, 0.0)
-    top = np.argsort(-lower)[:_EXACT_CANDIDATES]
-    exact = _point_segment_distances(cand[top], a, b).min(axis=1)
-    lower[top] = exact
-    first = int(top[np.argmax(exact)])  # the farthest, first
+    lower, top = _screened(cand, a, b, lengths, step, _EXACT_CANDIDATES)
+    if not within_faces:
+        first = int(top[np.argmax(lower[top])])
+        order = np.concatenate([[first], np.delete(np.arange(len(cand)), first)])
+        return _Candidates(cand[order], owner[order], lower[order], a, b)
+    # then points spread finely over the faces about the best few (the farthest point is where
+    # three boundary edges are equally far, rarely a centroid or a corner), screened against
+    # samples as fine as their grid and measured exactly wherever they may be the farthest
+    best = cand[top[np.argsort(-lower[top])[:_FINE_AROUND]]]
+    tri = verts[faces]
+    reach = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max(axis=1)
+    centre = surface.points[region]
+    about = np.flatnonzero(
+        (np.linalg.norm(centre[:, None] - best[None], axis=2) <= 1.5 * reach[:, None]).any(axis=1)
+    )
+    fine = np.einsum("gk,fkd->fgd", _FINE_GRID, tri[about]).reshape(-1, 3)
+    fine_step = min(step, float(reach[about].max()) / _FINE_DIVISIONS)
+    fine_lower, fine_top = _screened(
+        fine, a, b, lengths, fine_step, _FINE_EXACT, every_contender=True
+    )
+    cand = np.vstack([cand, fine])
+    owner = np.concatenate([owner, np.repeat(region[about], len(_FINE_GRID))])
+    lower = np.concatenate([lower, fine_lower])
+    exact = np.concatenate([top, len(lower) - len(fine_lower) + fine_top])
+    first = int(exact[np.argmax(lower[exact])])  # the farthest, first
     order = np.concatenate([[first], np.delete(np.arange(len(cand)), first)])
     return _Candidates(cand[order], owner[order], lower[order], a, b)
 
@@ -221,7 +273,7 @@ def _kept_apart(found, finger_radius: float, rounds: int = 64) -> list[int]:
     return choice
 
 
-def aim_points(surface, regions) -> AimPoints:
+def aim_points(surface, regions, *, within_faces: bool = True) -> AimPoints:
     """Aim point of every region and the tolerance about it.
 
     Parameters
@@ -229,13 +281,17 @@ def aim_points(surface, regions) -> AimPoints:
     surface : ContactSurface
         The surface the regions index.
     regions : sequence of sequences of int
+    within_faces : bool
+        Search the faces about the best centroids and corners finely (the default). Without it
+        only centroids and corners are candidates: what the search for wide regions compares,
+        as it measures thousands of region sets (:mod:`icr.widening`).
 
     Returns
     -------
     AimPoints
     """
     finger_radius = float(surface.finger_radius) if surface.kind == "fingertip" else 0.0
-    found = [_region_candidates(surface, r) for r in regions]
+    found = [_region_candidates(surface, r, within_faces) for r in regions]
     choice = [0] * len(found)
     if finger_radius > 0 and len(found) > 1:
         choice = _kept_apart(found, finger_radius)

@@ -158,7 +158,7 @@ def score_grasp(
         grasp,
         tuple(regions),
         tuple(facets.normals[inc] for inc in incident),
-        aim_points(surface, regions),
+        aim_points(surface, regions, within_faces=False),
     )
 
 
@@ -596,7 +596,11 @@ def certify_many(
         regions = Regions(
             regions.faces, regions.min_quality, alpha, "face", regions.zone_normals, regions.seconds
         )
-        out.append(Certified(fine, g, regions, aim_points(fine, regions.faces), central))
+        out.append(
+            Certified(
+                fine, g, regions, aim_points(fine, regions.faces, within_faces=False), central
+            )
+        )
     return out
 
 
@@ -653,7 +657,7 @@ def refine_boundary(cert: Certified, levels: int = BOUNDARY_LEVELS, *, keep=()) 
             surface=fine,
             grasp=g,
             regions=regions,
-            aims=aim_points(fine, regions.faces),
+            aims=aim_points(fine, regions.faces, within_faces=False),
             central=central,
         )
         if not finer.aims.min_radius > cert.aims.min_radius * (1 + _LEVEL_GAIN):
@@ -727,6 +731,18 @@ def _refit(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certif
     return cert
 
 
+def _measured_within_faces(widest: Certified, reference: Certified):
+    """``(widest, reference)`` with their aim points searched within faces too (the search
+    compares centroids and corners only), the reference returned as the widest if it is now
+    wider: the same regions, each at least as wide as measured before."""
+    reference = replace(reference, aims=aim_points(reference.surface, reference.regions.faces))
+    if widest.surface is not reference.surface or widest.regions is not reference.regions:
+        widest = replace(widest, aims=aim_points(widest.surface, widest.regions.faces))
+        if widest.aims.min_radius >= reference.aims.min_radius:
+            return widest, reference
+    return reference, reference
+
+
 def certify_best(
     surface,
     reference: Grasp,
@@ -794,20 +810,16 @@ def certify_best(
                 widest = c
         if widest.zones == "fitted" and splits:
             widest = _refit(widest, min(_REFIT_LEVELS, boundary_levels), keep, tolerances)
-        return widest, refined
+        return _measured_within_faces(widest, refined)
     best = first
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
     if not splits:
-        return best, first
+        return _measured_within_faces(best, first)
     refined = refine_boundary(first, boundary_levels, keep=keep)
     # the boundary splits cost more than the rest of the certification: only for the widest
     # and for the reference (whose tolerance the result compares the widest with)
     if best is not first:
         best = refine_boundary(best, boundary_levels, keep=keep)
-        if refined.aims.min_radius > best.aims.min_radius:
-            best = refined
-    else:
-        best = refined
-    return best, refined
+    return _measured_within_faces(best, refined)

@@ -231,7 +231,7 @@ def widen_by_fitting(
         regions = zone_regions(surface, seeds, fan.zones(), min_quality)
         if regions is None:
             break
-        measured = aim_points(surface, regions)
+        measured = aim_points(surface, regions, within_faces=False)
         floor = (best.aims if best is not None else aims).min_radius
         if measured.min_radius > floor:
             best = FittedRegions(tuple(seeds), tuple(regions), fan, measured)

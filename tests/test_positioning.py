@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import trimesh
 from conftest import MODELS
 
 import icr
@@ -51,28 +52,52 @@ def test_face_coverage_results_carry_the_tolerance(tmp_path):
     assert icr.compute_icr(MODELS / "box.obj", seed=0).tolerance is None  # centroid coverage
 
 
-def _slow_boundary_distance(surface, point, region):
-    """Distance from a point to the edges of only one region face, edge by edge in Python."""
+def _slow_boundary_edges(surface, region):
+    """The edges of only one region face, counted edge by edge in Python, as ``(a, b)``."""
     count = {}
     for f in region:
         a, b, c = (int(v) for v in surface.mesh.faces[f])
         for e in ((a, b), (b, c), (c, a)):
             key = tuple(sorted(e))
             count[key] = count.get(key, 0) + 1
+    ends = np.array([key for key, k in count.items() if k == 1]).reshape(-1, 2)
+    return surface.mesh.vertices[ends[:, 0]], surface.mesh.vertices[ends[:, 1]]
+
+
+def _slow_boundary_distance(surface, point, region):
+    """Distance from a point to the edges of only one region face, edge by edge in Python."""
     best = np.inf
-    for (i, j), k in count.items():
-        if k != 1:
-            continue
-        p, q = surface.mesh.vertices[i], surface.mesh.vertices[j]
+    for p, q in zip(*_slow_boundary_edges(surface, region), strict=True):
         t = np.clip(np.dot(point - p, q - p) / np.dot(q - p, q - p), 0, 1)
         best = min(best, float(np.linalg.norm(p + t * (q - p) - point)))
     return best
 
 
-def test_aim_point_is_the_farthest_candidate_from_the_boundary(knight_surface):
-    """Against brute force over every centroid and corner of the region's faces."""
+def _farthest_on_grid(surface, region, divisions=12):
+    """The largest distance to the region's boundary over a barycentric grid on every face,
+    against every boundary edge at once (trimesh's closest points on degenerate triangles)."""
+    p, q = _slow_boundary_edges(surface, region)
+    segments = np.stack([p, q, q], axis=1)  # a segment is a triangle with two equal corners
+    n = divisions
+    grid = np.array([(i, j, n - i - j) for i in range(n + 1) for j in range(n + 1 - i)]) / n
+    points = np.einsum("gk,fkd->fgd", grid, surface.mesh.triangles[region]).reshape(-1, 3)
+    best = 0.0
+    for chunk in np.array_split(points, -(-len(points) // 200)):
+        x = np.repeat(chunk, len(segments), axis=0)
+        near = trimesh.triangles.closest_point(np.tile(segments, (len(chunk), 1, 1)), x)
+        d = np.linalg.norm(near - x, axis=1).reshape(len(chunk), len(segments))
+        best = max(best, float(d.min(axis=1).max()))
+    return best
+
+
+def test_aim_point_is_the_farthest_point_from_the_boundary(knight_surface):
+    """Against brute force over every centroid and corner of the region's faces, and over a
+    grid of 91 points on each of them: the aim point is at least as far from the boundary as
+    every one of them (the search is finer only about the best candidates, so this fails if
+    the farthest point lies elsewhere), and its radius is its distance, measured slowly."""
     rng = np.random.default_rng(3)
     nb = knight_surface.neighbours
+    gained = []
     for seed in rng.choice(knight_surface.n_faces, size=4, replace=False):
         region = {int(seed)}
         for _ in range(6):  # a blob of faces around the seed
@@ -86,10 +111,14 @@ def test_aim_point_is_the_farthest_candidate_from_the_boundary(knight_surface):
             ]
         )
         slow = max(_slow_boundary_distance(knight_surface, c, region) for c in cands)
-        np.testing.assert_allclose(aims.radii[0], slow, rtol=1e-12)  # the same number, exactly
+        fine = _farthest_on_grid(knight_surface, region)
+        assert slow <= fine <= aims.radii[0] * (1 + 1e-12)
+        gained.append(aims.radii[0] / slow)
         assert _slow_boundary_distance(knight_surface, aims.points[0], region) == pytest.approx(
             aims.radii[0], rel=1e-12
         )
+    print("farther than the best centroid or corner by", np.round(gained, 4))
+    assert max(gained) > 1.01  # the finer search finds a farther point on some blob
 
 
 def test_aim_point_of_a_box_side_is_its_middle(box_surface):

@@ -64,9 +64,9 @@ def test_aim_points_lie_in_their_regions(box_runs):
         for k, region in enumerate(p.result.regions):
             assert aims.faces[k] in set(region)
             tri = p.surface.mesh.triangles[aims.faces[k]]
-            # the aim point is a centroid or a corner of that face
-            gaps = np.linalg.norm(np.vstack([tri, tri.mean(axis=0)]) - aims.points[k], axis=1)
-            assert gaps.min() < 1e-12
+            # the aim point lies on that face: its nearest point there is itself
+            near = trimesh.triangles.closest_point(tri[None], aims.points[k][None])
+            assert np.linalg.norm(near - aims.points[k]) < 1e-12
         np.testing.assert_allclose(p.result.aim_points, aims.points, atol=0)
 
 
