@@ -666,12 +666,15 @@ def refine_boundary(cert: Certified, levels: int = BOUNDARY_LEVELS, *, keep=()) 
     return cert
 
 
-def fit_zones(cert: Certified, tolerances: Tolerances = DEFAULT_TOLERANCES) -> Certified:
+def fit_zones(
+    cert: Certified, tolerances: Tolerances = DEFAULT_TOLERANCES, *, within_faces: bool = False
+) -> Certified:
     """Certified seven-finger regions widened in zones fitted to them (:mod:`icr.zone_fit`), on
     the same surface; ``cert`` itself when fitting does not widen them. The grasp becomes the
     faces the fitted regions grew from (the previous aim points' faces), with its quality and,
     as its face quality, the least reach of its faces' contacts in their fitted zones (at least
-    ``Q_r``)."""
+    ``Q_r``). ``within_faces``: ``cert``'s aim points were searched within faces, and so are
+    the fitted regions' (:func:`icr.aim_points`)."""
     from .quality import grasp_quality
     from .zone_fit import widen_by_fitting
 
@@ -679,7 +682,7 @@ def fit_zones(cert: Certified, tolerances: Tolerances = DEFAULT_TOLERANCES) -> C
     q_r = cert.regions.min_quality
     if len(cert.grasp.faces) != 7:  # a fan has seven zones
         return cert
-    fitted = widen_by_fitting(cert.surface, cert.aims, q_r)
+    fitted = widen_by_fitting(cert.surface, cert.aims, q_r, within_faces=within_faces)
     if fitted is None:
         return cert
     zones = tuple(fitted.fan.zones())
@@ -729,6 +732,28 @@ def _refit(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certif
         if not gained:
             break
     return cert
+
+
+def _polished(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certified:
+    """Fitted regions, their aim points searched within faces (:func:`icr.aim_points`), fitted
+    once more about those points and their boundaries split ``levels`` more times; kept if
+    wider, measured the same way. The search compares aim points at centroids and corners only;
+    the discs of this last fit start from the true farthest points. With 8 mm fingertips at
+    alpha 0.5, seed 0 (``scripts/tolerance_table.py``): the power drill 2.96 -> 3.10 mm, the
+    banana 2.97 -> 3.09, the mustard bottle 2.98 -> 3.22, the mug 2.34 -> 2.42."""
+    cert = replace(cert, aims=aim_points(cert.surface, cert.regions.faces))
+    again = fit_zones(cert, tolerances, within_faces=True)
+    if again is cert:
+        return cert
+    # the splits compare tolerances as the search does; the result is measured finely again
+    again = replace(again, aims=aim_points(again.surface, again.regions.faces, within_faces=False))
+    again = refine_boundary(again, levels, keep=keep)
+    again = replace(
+        again,
+        aims=aim_points(again.surface, again.regions.faces),
+        hull_tolerance=cert.hull_tolerance,
+    )
+    return again if again.aims.min_radius > cert.aims.min_radius else cert
 
 
 def _measured_within_faces(widest: Certified, reference: Certified):
@@ -809,7 +834,9 @@ def certify_best(
             if c.aims.min_radius > widest.aims.min_radius:
                 widest = c
         if widest.zones == "fitted" and splits:
-            widest = _refit(widest, min(_REFIT_LEVELS, boundary_levels), keep, tolerances)
+            levels_after = min(_REFIT_LEVELS, boundary_levels)
+            widest = _refit(widest, levels_after, keep, tolerances)
+            widest = _polished(widest, levels_after, keep, tolerances)
         return _measured_within_faces(widest, refined)
     best = first
     for c in found[1:]:

@@ -197,7 +197,12 @@ class FittedRegions:
 
 
 def widen_by_fitting(
-    surface, aims: AimPoints, min_quality: float, *, rounds: int = _ROUNDS
+    surface,
+    aims: AimPoints,
+    min_quality: float,
+    *,
+    rounds: int = _ROUNDS,
+    within_faces: bool = False,
 ) -> FittedRegions | None:
     """Regions about ``aims`` (of regions already certified at ``min_quality``) widened in
     fitted zones; None when no fitted zone beats them.
@@ -207,6 +212,8 @@ def widen_by_fitting(
     admit a positively spanning fan whose normals reach ``min_quality`` over every other disc;
     grow the regions from the aim points' faces in that fan's zones (whole faces) and measure
     them. A round is kept while it raises the smallest tolerance by more than 1 %.
+    ``within_faces``: the regions' aim points are searched within faces too
+    (:func:`icr.aim_points`), as ``aims`` must then have been.
     """
     start = aims.region_radius  # the discs' scale (their fingertips' clearance aside)
     if not np.isfinite(start) or start <= 0:
@@ -231,7 +238,7 @@ def widen_by_fitting(
         regions = zone_regions(surface, seeds, fan.zones(), min_quality)
         if regions is None:
             break
-        measured = aim_points(surface, regions, within_faces=False)
+        measured = aim_points(surface, regions, within_faces=within_faces)
         floor = (best.aims if best is not None else aims).min_radius
         if measured.min_radius > floor:
             best = FittedRegions(tuple(seeds), tuple(regions), fan, measured)

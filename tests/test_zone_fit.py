@@ -128,6 +128,44 @@ def test_refitting_on_split_faces_never_narrows_and_keeps_the_premises(ellipsoid
         assert (corners @ zones[k].T).min() >= q_r
 
 
+def test_polishing_about_the_farthest_points_never_narrows_and_keeps_the_premises(
+    ellipsoid_surface,
+):
+    """The last fit (``_polished``) starts its discs from aim points searched within faces: its
+    regions are measured the same way, never narrower than the refitted ones so measured, still
+    record the hull zones' tolerance, and meet the fitted-zone theorem's premises."""
+    from icr.optimize import optimize_grasp
+    from icr.search import find_force_closure_grasp
+    from icr.widening import _polished, _refit, certify_regions, fit_zones, refine_boundary
+
+    s = ellipsoid_surface
+    start = find_force_closure_grasp(s, n_fingers=7, rng=0).grasp
+    grasp = optimize_grasp(s, start, coverage="face", rng=0).grasp
+    q_r = 0.5 * grasp.face_quality
+    cert = certify_regions(s, grasp, q_r, boundary_levels=1)
+    refitted = _refit(
+        refine_boundary(fit_zones(cert), 2), 2, keep=(), tolerances=DEFAULT_TOLERANCES
+    )
+    before = icr.aim_points(refitted.surface, refitted.regions.faces)
+    assert before.min_radius > refitted.aims.min_radius  # the finer search finds farther points
+    polished = _polished(refitted, 2, keep=(), tolerances=DEFAULT_TOLERANCES)
+    # here the last fit is kept (1.666 -> 1.683 mm, deterministic): the premises checked below
+    # are its regions'
+    assert polished.regions is not refitted.regions
+    assert polished.aims.min_radius > before.min_radius
+    assert polished.zones == "fitted" and polished.hull_tolerance == cert.aims.min_radius
+    np.testing.assert_array_equal(
+        polished.aims.points, icr.aim_points(polished.surface, polished.regions.faces).points
+    )
+    zones = polished.regions.zone_normals
+    fan = np.vstack([zones[1][:1], zones[0]])
+    assert spanning_weight(fan) > 0
+    for k, region in enumerate(polished.regions.faces):
+        np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
+        corners = polished.surface.vertex_wrenches[np.asarray(region)].reshape(-1, 6)
+        assert (corners @ zones[k].T).min() >= q_r
+
+
 def test_fitted_zones_widen_the_ellipsoid(ellipsoid_fitted):
     tol = ellipsoid_fitted.result.history["certified_tolerance_m"]
     # the fit is kept only when it widens the hull zones' regions, and never narrower than
