@@ -175,14 +175,26 @@ def _screened(points, a, b, lengths, step, most, *, every_contender: bool = Fals
     rep = np.repeat(np.arange(len(a)), counts)
     samples = a[rep] + t[:, None] * (b - a)[rep]
     spacing = float((lengths / counts).max())
-    upper, _ = cKDTree(samples).query(points)
+    tree = cKDTree(samples)
+    upper, _ = tree.query(points)
     lower = np.maximum(upper - spacing / 2, 0.0)
     exact = np.argsort(-lower)[:most]
     if every_contender:
         maybe = np.flatnonzero(upper >= lower.max())
         first = maybe[np.argsort(-upper[maybe])[:most]]
         exact = np.concatenate([first, exact[~np.isin(exact, first)]])[:most]
-    lower[exact] = _point_segment_distances(points[exact], a, b).min(axis=1)
+    # the nearest segment's nearest point lies within `upper` of the point and within half the
+    # spacing of one of that segment's samples: only segments with a sample within
+    # upper + spacing / 2 are measured
+    balls = tree.query_ball_point(points[exact], upper[exact] * (1 + 1e-9) + spacing / 2)
+    sizes = np.array([len(x) for x in balls])
+    owner = np.repeat(np.arange(len(exact)), sizes)
+    seg = rep[np.concatenate(balls).astype(np.int64)]
+    x = points[exact][owner]
+    ab = b[seg] - a[seg]
+    along = np.clip(np.einsum("kd,kd->k", x - a[seg], ab) / np.einsum("kd,kd->k", ab, ab), 0, 1)
+    gap = np.linalg.norm(x - a[seg] - along[:, None] * ab, axis=1)
+    lower[exact] = np.minimum.reduceat(gap, np.concatenate([[0], np.cumsum(sizes)[:-1]]))
     return lower, exact
 
 
