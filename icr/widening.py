@@ -847,6 +847,5 @@ def certify_best(
     refined = refine_boundary(first, boundary_levels, keep=keep)
     # the boundary splits cost more than the rest of the certification: only for the widest
     # and for the reference (whose tolerance the result compares the widest with)
-    if best is not first:
-        best = refine_boundary(best, boundary_levels, keep=keep)
+    best = refine_boundary(best, boundary_levels, keep=keep) if best is not first else refined
     return _measured_within_faces(best, refined)
