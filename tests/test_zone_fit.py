@@ -97,11 +97,11 @@ def ellipsoid_fitted(ellipsoid_surface):
     )
 
 
-def test_refitting_on_split_faces_never_narrows_and_keeps_the_premises(ellipsoid_surface):
-    """Fitted regions fitted again once their boundaries are split (``_refit``) are never
-    narrower, still record the hull zones' tolerance from before any fit, and meet the fitted
-    zone theorem's premises: a positively spanning fan, every corner of every region face in
-    its finger's zone."""
+@pytest.fixture(scope="module")
+def ellipsoid_refits(ellipsoid_surface):
+    """Algorithm 2's grasp of the ellipsoid certified at alpha 0.5 (boundary split once), its
+    zones fitted and split twice, then fitted again (``_refit``): ``(certified, fitted,
+    refitted)``."""
     from icr.optimize import optimize_grasp
     from icr.search import find_force_closure_grasp
     from icr.widening import _refit, certify_regions, fit_zones, refine_boundary
@@ -109,43 +109,47 @@ def test_refitting_on_split_faces_never_narrows_and_keeps_the_premises(ellipsoid
     s = ellipsoid_surface
     start = find_force_closure_grasp(s, n_fingers=7, rng=0).grasp
     grasp = optimize_grasp(s, start, coverage="face", rng=0).grasp
-    q_r = 0.5 * grasp.face_quality
-    cert = certify_regions(s, grasp, q_r, boundary_levels=1)
+    cert = certify_regions(s, grasp, 0.5 * grasp.face_quality, boundary_levels=1)
     fitted = refine_boundary(fit_zones(cert), 2)
+    return cert, fitted, _refit(fitted, 2, keep=(), tolerances=DEFAULT_TOLERANCES)
+
+
+def _assert_fitted_zone_premises(c, q_r):
+    """The fitted-zone theorem's premises: one positively spanning fan, finger ``k``'s zone
+    every normal but its own, and every corner wrench of every region face in its zone."""
+    zones = c.regions.zone_normals
+    fan = np.vstack([zones[1][:1], zones[0]])
+    assert spanning_weight(fan) > 0
+    for k, region in enumerate(c.regions.faces):
+        np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
+        corners = c.surface.vertex_wrenches[np.asarray(region)].reshape(-1, 6)
+        assert (corners @ zones[k].T).min() >= q_r
+
+
+def test_refitting_on_split_faces_never_narrows_and_keeps_the_premises(ellipsoid_refits):
+    """Fitted regions fitted again once their boundaries are split (``_refit``) are never
+    narrower, still record the hull zones' tolerance from before any fit, and meet the fitted
+    zone theorem's premises: a positively spanning fan, every corner of every region face in
+    its finger's zone."""
+    cert, fitted, again = ellipsoid_refits
     assert fitted.zones == "fitted" and fitted.hull_tolerance == cert.aims.min_radius
-    again = _refit(fitted, 2, keep=(), tolerances=DEFAULT_TOLERANCES)
     # here the second fit is kept (1.642 -> 1.644 mm, deterministic): the premises checked
     # below are the refitted regions', not the first fit's again
     assert again is not fitted
     assert again.zones == "fitted" and again.hull_tolerance == cert.aims.min_radius
     assert again.aims.min_radius > fitted.aims.min_radius
-    zones = again.regions.zone_normals
-    fan = np.vstack([zones[1][:1], zones[0]])
-    assert spanning_weight(fan) > 0
-    for k, region in enumerate(again.regions.faces):
-        np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
-        corners = again.surface.vertex_wrenches[np.asarray(region)].reshape(-1, 6)
-        assert (corners @ zones[k].T).min() >= q_r
+    _assert_fitted_zone_premises(again, cert.regions.min_quality)
 
 
 def test_polishing_about_the_farthest_points_never_narrows_and_keeps_the_premises(
-    ellipsoid_surface,
+    ellipsoid_refits,
 ):
     """The last fit (``_polished``) starts its discs from aim points searched within faces: its
     regions are measured the same way, never narrower than the refitted ones so measured, still
     record the hull zones' tolerance, and meet the fitted-zone theorem's premises."""
-    from icr.optimize import optimize_grasp
-    from icr.search import find_force_closure_grasp
-    from icr.widening import _polished, _refit, certify_regions, fit_zones, refine_boundary
+    from icr.widening import _polished
 
-    s = ellipsoid_surface
-    start = find_force_closure_grasp(s, n_fingers=7, rng=0).grasp
-    grasp = optimize_grasp(s, start, coverage="face", rng=0).grasp
-    q_r = 0.5 * grasp.face_quality
-    cert = certify_regions(s, grasp, q_r, boundary_levels=1)
-    refitted = _refit(
-        refine_boundary(fit_zones(cert), 2), 2, keep=(), tolerances=DEFAULT_TOLERANCES
-    )
+    cert, _, refitted = ellipsoid_refits
     before = icr.aim_points(refitted.surface, refitted.regions.faces)
     assert before.min_radius > refitted.aims.min_radius  # the finer search finds farther points
     polished = _polished(refitted, 2, keep=(), tolerances=DEFAULT_TOLERANCES)
@@ -157,13 +161,7 @@ def test_polishing_about_the_farthest_points_never_narrows_and_keeps_the_premise
     np.testing.assert_array_equal(
         polished.aims.points, icr.aim_points(polished.surface, polished.regions.faces).points
     )
-    zones = polished.regions.zone_normals
-    fan = np.vstack([zones[1][:1], zones[0]])
-    assert spanning_weight(fan) > 0
-    for k, region in enumerate(polished.regions.faces):
-        np.testing.assert_array_equal(np.delete(fan, k, axis=0), zones[k])
-        corners = polished.surface.vertex_wrenches[np.asarray(region)].reshape(-1, 6)
-        assert (corners @ zones[k].T).min() >= q_r
+    _assert_fitted_zone_premises(polished, cert.regions.min_quality)
 
 
 def test_fitted_zones_widen_the_ellipsoid(ellipsoid_fitted):
