@@ -94,7 +94,8 @@ def test_aim_point_is_the_farthest_point_from_the_boundary(knight_surface):
     """Against brute force over every centroid and corner of the region's faces, and over a
     grid of 91 points on each of them: the aim point is at least as far from the boundary as
     every one of them (the search is finer only about the best candidates, so this fails if
-    the farthest point lies elsewhere), and its radius is its distance, measured slowly."""
+    the farthest point lies elsewhere), and its radius is its distance, measured slowly;
+    without the search within faces it is the best centroid or corner."""
     rng = np.random.default_rng(3)
     nb = knight_surface.neighbours
     gained = []
@@ -112,7 +113,10 @@ def test_aim_point_is_the_farthest_point_from_the_boundary(knight_surface):
         )
         slow = max(_slow_boundary_distance(knight_surface, c, region) for c in cands)
         fine = _farthest_on_grid(knight_surface, region)
-        assert slow <= fine <= aims.radii[0] * (1 + 1e-12)
+        assert slow <= fine * (1 + 1e-12) and fine <= aims.radii[0] * (1 + 1e-12)
+        # the search's own measure, over centroids and corners only, is their best exactly
+        coarse = icr.aim_points(knight_surface, [region], within_faces=False)
+        np.testing.assert_allclose(coarse.radii[0], slow, rtol=1e-12)
         gained.append(aims.radii[0] / slow)
         assert _slow_boundary_distance(knight_surface, aims.points[0], region) == pytest.approx(
             aims.radii[0], rel=1e-12
