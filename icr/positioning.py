@@ -102,12 +102,18 @@ class AimPoints:
         }
 
 
+def _segment_distances(x, a, b) -> np.ndarray:
+    """Distances from points ``x`` to segments ``a``-``b``, all ``(..., 3)`` broadcast
+    together, ``(...)``."""
+    ab = b - a
+    ax = x - a
+    t = np.clip(np.einsum("...d,...d->...", ax, ab) / np.einsum("...d,...d->...", ab, ab), 0, 1)
+    return np.linalg.norm(ax - t[..., None] * ab, axis=-1)
+
+
 def _point_segment_distances(points, a, b) -> np.ndarray:
     """Distances from each of ``points`` (m, 3) to each segment ``a[k]``-``b[k]``, ``(m, b)``."""
-    ab = b - a  # (b, 3)
-    ap = points[:, None, :] - a[None]  # (m, b, 3)
-    t = np.clip(np.einsum("mkd,kd->mk", ap, ab) / np.einsum("kd,kd->k", ab, ab), 0, 1)
-    return np.linalg.norm(ap - t[..., None] * ab[None], axis=2)
+    return _segment_distances(points[:, None, :], a[None], b[None])
 
 
 def boundary_edges(surface, region) -> np.ndarray:
@@ -190,10 +196,7 @@ def _screened(points, a, b, lengths, step, most, *, every_contender: bool = Fals
     sizes = np.array([len(x) for x in balls])
     owner = np.repeat(np.arange(len(exact)), sizes)
     seg = rep[np.concatenate(balls).astype(np.int64)]
-    x = points[exact][owner]
-    ab = b[seg] - a[seg]
-    along = np.clip(np.einsum("kd,kd->k", x - a[seg], ab) / np.einsum("kd,kd->k", ab, ab), 0, 1)
-    gap = np.linalg.norm(x - a[seg] - along[:, None] * ab, axis=1)
+    gap = _segment_distances(points[exact][owner], a[seg], b[seg])
     lower[exact] = np.minimum.reduceat(gap, np.concatenate([[0], np.cumsum(sizes)[:-1]]))
     return lower, exact
 

@@ -741,31 +741,36 @@ def _polished(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Cer
     the discs of this last fit start from the true farthest points. With 8 mm fingertips at
     alpha 0.5, seed 0 (``scripts/tolerance_table.py``): the power drill 2.96 -> 3.10 mm, the
     banana 2.97 -> 3.09, the mustard bottle 2.98 -> 3.22, the mug 2.34 -> 2.42."""
-    cert = replace(cert, aims=aim_points(cert.surface, cert.regions.faces))
+    cert = _measured_within_faces(cert)
     again = fit_zones(cert, tolerances, within_faces=True)
     if again is cert:
         return cert
     # the splits compare tolerances as the search does; the result is measured finely again
     again = replace(again, aims=aim_points(again.surface, again.regions.faces, within_faces=False))
-    again = refine_boundary(again, levels, keep=keep)
     again = replace(
-        again,
-        aims=aim_points(again.surface, again.regions.faces),
+        _measured_within_faces(refine_boundary(again, levels, keep=keep)),
         hull_tolerance=cert.hull_tolerance,
     )
     return again if again.aims.min_radius > cert.aims.min_radius else cert
 
 
-def _measured_within_faces(widest: Certified, reference: Certified):
-    """``(widest, reference)`` with their aim points searched within faces too (the search
-    compares centroids and corners only), the reference returned as the widest if it is now
-    wider: the same regions, each at least as wide as measured before."""
-    reference = replace(reference, aims=aim_points(reference.surface, reference.regions.faces))
-    if widest.surface is not reference.surface or widest.regions is not reference.regions:
-        widest = replace(widest, aims=aim_points(widest.surface, widest.regions.faces))
-        if widest.aims.min_radius >= reference.aims.min_radius:
-            return widest, reference
-    return reference, reference
+def _measured_within_faces(c: Certified) -> Certified:
+    """``c`` with its aim points searched within faces too (:func:`icr.aim_points`; the search
+    compares centroids and corners only): the same regions, at least as wide as measured."""
+    return replace(c, aims=aim_points(c.surface, c.regions.faces))
+
+
+def _widest_of(widest: Certified, reference: Certified, *, measured: bool = False):
+    """``(widest, reference)`` measured within faces (``measured``: ``widest`` already is),
+    the reference returned as the widest if it is now wider."""
+    fine_reference = _measured_within_faces(reference)
+    if widest is reference:
+        return fine_reference, fine_reference
+    if not measured:
+        widest = _measured_within_faces(widest)
+    if fine_reference.aims.min_radius > widest.aims.min_radius:
+        widest = fine_reference
+    return widest, fine_reference
 
 
 def certify_best(
@@ -836,16 +841,19 @@ def certify_best(
         if widest.zones == "fitted" and splits:
             levels_after = min(_REFIT_LEVELS, boundary_levels)
             widest = _refit(widest, levels_after, keep, tolerances)
-            widest = _polished(widest, levels_after, keep, tolerances)
-        return _measured_within_faces(widest, refined)
+            # measured within faces already, by the last fit
+            return _widest_of(
+                _polished(widest, levels_after, keep, tolerances), refined, measured=True
+            )
+        return _widest_of(widest, refined)
     best = first
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
     if not splits:
-        return _measured_within_faces(best, first)
+        return _widest_of(best, first)
     refined = refine_boundary(first, boundary_levels, keep=keep)
     # the boundary splits cost more than the rest of the certification: only for the widest
     # and for the reference (whose tolerance the result compares the widest with)
     best = refine_boundary(best, boundary_levels, keep=keep) if best is not first else refined
-    return _measured_within_faces(best, refined)
+    return _widest_of(best, refined)
