@@ -40,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
+from .arrays import distinct
 from .refinement import unique_edges
 
 FEATURE_TOL = 1e-7
@@ -138,7 +139,7 @@ def _gather(start, values, keys):
 
 def _rows_of_pairs(n_rows, row, value, n_values):
     """The distinct values of each row given as (row, value) pairs, ascending, padded with -1."""
-    key = np.unique(row * n_values + value)
+    key = distinct(row * n_values + value)
     row, value = key // n_values, key % n_values
     counts = np.bincount(row, minlength=n_rows)
     out = np.full((n_rows, int(counts.max()) if n_rows else 0), -1, dtype=np.int64)
@@ -230,7 +231,7 @@ def _build_coplanar_neighbours(object_mesh):
     face = pos // 3
     same = np.einsum("px,px->p", normals[other], normals[face]) > 1 - 1e-12
     n = len(tris)
-    key = np.unique(np.concatenate([np.arange(n) * (n + 1), face[same] * n + other[same]]))
+    key = distinct(np.concatenate([np.arange(n) * (n + 1), face[same] * n + other[same]]))
     counts = np.bincount(key // n, minlength=n)
     return np.concatenate([[0], np.cumsum(counts)]), key % n
 

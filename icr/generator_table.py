@@ -29,6 +29,10 @@ class GeneratorTable:
     start: np.ndarray
     count: np.ndarray
 
+    def __post_init__(self):
+        if len(self.count) and int(self.count.min()) < 1:
+            raise ValueError("every face of a generator table needs at least one generator")
+
     def __len__(self) -> int:
         return len(self.count)
 
@@ -46,6 +50,17 @@ class GeneratorTable:
         last = np.maximum(c - 1, 0)
         idx = self.start[faces][..., None] + np.minimum(np.arange(w), last[..., None])
         return self.rows[idx]
+
+    def gathered(self, faces) -> tuple[np.ndarray, np.ndarray]:
+        """The generators of ``faces`` one face after another, unpadded, ``(m, 6)``, and the row
+        where each face's begin, ``(k,) int`` (for ``np.minimum.reduceat``; every face of a
+        table owns at least one row)."""
+        faces = np.asarray(faces, dtype=np.int64)
+        c = self.count[faces]
+        begin = np.zeros(len(c), dtype=np.int64)
+        np.cumsum(c[:-1], out=begin[1:])
+        idx = np.repeat(self.start[faces] - begin, c) + np.arange(int(c.sum()))
+        return self.rows[idx], begin
 
     def face(self, f) -> np.ndarray:
         """The generators of one face, ``(count, 6)``."""

@@ -79,8 +79,13 @@ def plot_regions(surface: ContactSurface, result: IcrResult, path, *, title: str
             f"{Path(result.mesh.get('path') or 'mesh').name}: regions at alpha={result.alpha:g} "
             f"({result.coverage}), Q={result.quality:.4g}, Q_r={result.min_quality:.4g}\n"
             f"region sizes {sizes}; {result.n_grasps:,} guaranteed grasps"
-            + (
-                f"; x: aim points, each finger may miss by {result.tolerance['min_m'] * 1e3:.3g} mm"
+            + (  # a third line: on two, the knight's title ran past the figure's edges
+                f"\nx: aim points, each finger may miss by {result.tolerance['min_m'] * 1e3:.3g} mm"
+                + (
+                    f" with fingertips of radius {result.finger_radius * 1e3:.3g} mm"
+                    if result.finger_radius > 0
+                    else " (point contacts)"
+                )
                 if result.tolerance and result.tolerance.get("min_m")
                 else ""
             )

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .arrays import distinct
+
 _EXACT_CANDIDATES = 32  # candidates whose distance is computed exactly after the screen
 _FINE_AROUND = 8  # best candidates about which the faces are searched finely
 _FINE_DIVISIONS = 12  # ... at points of this barycentric grid on each face
@@ -177,12 +179,13 @@ def _screened(points, a, b, lengths, step, most, *, every_contender: bool = Fals
     may be the farthest first (their distance to a sample, an upper bound, above the best lower
     bound), ``most`` at most; returns ``(lower, exact)``, ``exact`` the indices measured."""
     counts = np.maximum(1, np.ceil(lengths / step).astype(int))
-    t = np.concatenate([(np.arange(c) + 0.5) / c for c in counts])
     rep = np.repeat(np.arange(len(a)), counts)
+    first = np.cumsum(counts) - counts
+    t = (np.arange(counts.sum()) - first[rep] + 0.5) / counts[rep]  # (j + 0.5) / c on each
     samples = a[rep] + t[:, None] * (b - a)[rep]
     spacing = float((lengths / counts).max())
     tree = cKDTree(samples)
-    upper, _ = tree.query(points)
+    upper, _ = tree.query(points, workers=-1)  # both cores: bit for bit the same
     lower = np.maximum(upper - spacing / 2, 0.0)
     exact = np.argsort(-lower)[:most]
     if every_contender:
@@ -356,7 +359,7 @@ def region_clearance(surface, regions) -> Clearance | None:
     points, edges = [], []
     for region in regions:
         faces = tris[np.asarray(region, dtype=np.int64)]
-        points.append(verts[np.unique(faces)])
+        points.append(verts[distinct(faces)])
         tri = verts[faces]
         edges.append(float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max()))
     trees = [cKDTree(p) for p in points]

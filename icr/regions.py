@@ -86,8 +86,11 @@ def face_reach_of(surface: ContactSurface, faces, normals, *, estimate=False) ->
     contact of the face reaches at least that far; ``estimate``: over the searches' estimate
     generators instead (:meth:`ContactSurface.estimate_generators`), which prove nothing."""
     faces = np.asarray(faces, dtype=np.int64)
-    gens = surface.estimate_generators(faces) if estimate else surface.generators(faces)
-    return (gens @ np.asarray(normals).T).min(axis=1)
+    normals = np.asarray(normals, dtype=float)
+    if faces.size == 0:
+        return np.zeros((0, len(normals)))
+    rows, begin = surface.generator_rows(faces, estimate=estimate)
+    return np.minimum.reduceat(rows @ normals.T, begin, axis=0)
 
 
 def grow_zone_regions(

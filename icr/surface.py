@@ -158,6 +158,20 @@ class ContactSurface:
         t = np.where(t < 0, t[:, :1], t)  # pad with the first face: the same hull
         return self.base.vertex_wrenches[t].reshape(len(faces), -1, 6)
 
+    def generator_rows(self, faces, *, estimate: bool = False):
+        """The generators of :meth:`generators` (``estimate``: of :meth:`estimate_generators`)
+        without the padding, face after face, and the row where each face's begin:
+        ``(rows (m, 6), begin (k,) int)``. On a fingertip surface a face has 3 to 38 of them
+        (18 on average on the YCB mug): padding every face to the widest doubles the rows."""
+        faces = np.asarray(faces, dtype=np.int64)
+        table = self.core_generators if estimate else self.contact_generators
+        if estimate and table is None:
+            table = self.contact_generators
+        if table is not None:
+            return table.gathered(faces)
+        gens = self.estimate_generators(faces) if estimate else self.generators(faces)
+        return gens.reshape(-1, 6), np.arange(len(faces), dtype=np.int64) * gens.shape[1]
+
     def estimate_generators(self, faces) -> np.ndarray:
         """:meth:`generators` as the searches use them: on a fingertip surface as built, those
         of each face's core (:attr:`core_generators`), where the grasp's finger will sit; the

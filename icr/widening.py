@@ -43,6 +43,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .arrays import distinct
 from .errors import ParameterError, check_range
 from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
@@ -63,6 +64,23 @@ _FIT_FINALS = 2  # the widest fitted regions whose boundaries are then split fur
 _LEVEL_GAIN = 0.01  # ... while each raises the smallest tolerance by more than this fraction
 _REFITS = 2  # further fits of the widest fitted regions' zones, at most, ...
 _REFIT_LEVELS = 2  # ... each followed by this many boundary splits, at most
+
+EFFORTS = ("full", "quick")
+"""How much of the certification the tolerance objective runs: ``"full"``, or ``"quick"``
+without the further fits of the zones about the widest fitted regions and their aim points
+(:func:`_refit`, :func:`_polished`), whose regions the full effort keeps only where wider: it
+is never narrower than the quick one. Measured with 8 mm fingertips at alpha 0.5, seed 0, 2 cores
+(``scripts/tolerance_table.py --effort``, surface and objective): the YCB mug 2.42 mm in 43.8
+s, quick 1.99 mm in 14.8 s; banana 3.09 / 2.57 mm, 38.6 / 14.1 s; power drill 3.10 / 2.93 mm,
+29.4 / 15.3 s; cracker box 3.82 / 3.79 mm, 18.9 / 14.9 s; the knight with 4 mm fingertips
+1.14 mm both, 17.7 / 16.3 s: 1.1 to 3 times faster, 0 to 18 % narrower (two table runs, one
+after the other, before the certification's candidates ran in two threads)."""
+
+
+def check_effort(effort: str) -> None:
+    """Refuse an effort that is not one of :data:`EFFORTS`, naming them."""
+    if effort not in EFFORTS:
+        raise ParameterError(f"effort must be one of {EFFORTS}; got {effort!r}")
 
 
 @dataclass(frozen=True)
@@ -414,7 +432,15 @@ def extra_starts(surface, n_starts: int, rng, *, method="first", tolerances=DEFA
     return out
 
 
-def tolerance_tradeoff(pipeline, *, alphas, n_starts: int | None = None, seed=0, levels: int = 2):
+def tolerance_tradeoff(
+    pipeline,
+    *,
+    alphas,
+    n_starts: int | None = None,
+    seed=0,
+    levels: int = 2,
+    effort: str | None = None,
+):
     """Guaranteed tolerance against ``Q_r``: for each alpha, the smallest tolerance of the
     certified regions of Algorithm 2's grasp (objective "quality") and of the widest grasp the
     tolerance objective finds (objective "tolerance"), both at ``Q_r = alpha * Q``.
@@ -432,6 +458,9 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int | None = None, seed=0,
     seed : int
     levels : int
         Splits of the faces about the regions when they are measured.
+    effort : {"full", "quick"}, optional
+        Of the tolerance objective's certification (:data:`EFFORTS`); by default the
+        pipeline's own, else "full".
 
     Returns
     -------
@@ -449,6 +478,9 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int | None = None, seed=0,
         starts = list(pipeline.widening.starts)
     else:
         starts = [grasp, *extra_starts(surface, 2 if n_starts is None else n_starts, gen)]
+    if effort is None:
+        effort = r.history.get("effort", "full")
+    check_effort(effort)
     rows = []
     for alpha in alphas:
         check_range("alpha", alpha, low=0, low_open=True, high=1)
@@ -468,7 +500,15 @@ def tolerance_tradeoff(pipeline, *, alphas, n_starts: int | None = None, seed=0,
         q_r = float(alpha) * q
         wide = widen_regions(surface, starts, q_r, rng=gen)
         best, ref = certify_best(
-            surface, grasp, wide.ranked, q_r, levels, alpha, DEFAULT_TOLERANCES, fit=True
+            surface,
+            grasp,
+            wide.ranked,
+            q_r,
+            levels,
+            alpha,
+            DEFAULT_TOLERANCES,
+            fit=True,
+            refit=effort == "full",
         )
         plain, widest = ref.aims.min_radius, best.aims.min_radius
         rows.append(
@@ -629,11 +669,12 @@ def refine_boundary(cert: Certified, levels: int = BOUNDARY_LEVELS, *, keep=()) 
             ring = np.flatnonzero(((fine.neighbours @ here.astype(np.int8)) > 0) & ~inside)
             # only faces with a contact in the zone (a generator, or the centroid's) can have
             # children that pass; the others are left whole
-            gen = fine.generators(ring) @ normals.T  # (k, g, m)
-            some = (gen >= regions.min_quality).all(axis=2).any(axis=1)
+            rows, begin = fine.generator_rows(ring)
+            passing = (rows @ normals.T >= regions.min_quality).all(axis=1)
+            some = np.logical_or.reduceat(passing, begin) if ring.size else passing[:0]
             some |= (fine.wrenches[ring] @ normals.T >= regions.min_quality).all(axis=1)
             rings.append(ring[some & fine.valid[ring]])
-        ring = np.unique(np.concatenate(rings))
+        ring = distinct(np.concatenate(rings))
         if ring.size == 0:
             break
         held = np.concatenate([np.asarray(g.faces, dtype=np.int64), central[held_coarse]])
@@ -785,6 +826,7 @@ def certify_best(
     boundary_levels: int = BOUNDARY_LEVELS,
     keep=(),
     fit: bool = False,
+    refit: bool = True,
 ):
     """:func:`certify_regions` of ``reference`` and of each of ``others``, then
     :func:`refine_boundary` of the widest and of ``reference``'s: ``(widest, reference's)``.
@@ -793,7 +835,8 @@ def certify_best(
     ``reference`` (Algorithm 2's grasp) must certify: a :class:`RegionError` from it is
     raised; the others are skipped when their faces do not keep ``min_quality`` once split.
     ``fit``: every certified grasp's zones are fitted to its regions (:func:`fit_zones`) and the
-    widest of those, or the reference's, is returned.
+    widest of those, or the reference's, is returned; ``refit``: the widest fitted regions'
+    zones are then fitted again, and once more about their aim points (:data:`EFFORTS`).
     """
     from .errors import RegionError
 
@@ -822,23 +865,39 @@ def certify_best(
         # (on the YCB mustard bottle Algorithm 2's own grasp, the narrowest, gave the widest):
         # each is fitted once its boundary is split once, and the widest few split further
         pre_levels = min(_PRE_FIT_LEVELS, boundary_levels) if splits else 0
-        fitted, refined = [], first
-        for c in found:
-            if isinstance(c, RegionError):
-                continue
+        from concurrent.futures import ThreadPoolExecutor
+
+        # the candidates are measured in two threads: each splits its own surfaces, and the
+        # large numpy and libigl operations of one run while the other's Python runs (12
+        # paired runs of the tolerance objective on the YCB mug, knight and spot, both
+        # efforts, 2 cores: 223 s against 252 s in one thread, 9 of 12 faster); results are
+        # taken in order, so they are the same bit for bit whichever finishes first
+
+        def prefit(c):
             pre = refine_boundary(c, pre_levels, keep=keep)
+            ref = None
             if c is first:  # the reference's own splits go on from there
-                refined = refine_boundary(pre, boundary_levels - pre_levels, keep=keep)
-            fitted.append(fit_zones(pre, tolerances))
-        fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
-        widest = refined
-        for c in fitted[:_FIT_FINALS]:
+                ref = refine_boundary(pre, boundary_levels - pre_levels, keep=keep)
+            return fit_zones(pre, tolerances), ref
+
+        with ThreadPoolExecutor(2) as pool:
+            done = list(pool.map(prefit, [c for c in found if not isinstance(c, RegionError)]))
+            refined = done[0][1]
+            fitted = [d[0] for d in done]
+            fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
             # three further splits, not two: the fitted regions' boundaries are new (on the
             # banana two gave 2.28 mm, three 2.52)
-            c = refine_boundary(c, boundary_levels, keep=keep)
+            finals = list(
+                pool.map(
+                    lambda c: refine_boundary(c, boundary_levels, keep=keep),
+                    fitted[:_FIT_FINALS],
+                )
+            )
+        widest = refined
+        for c in finals:
             if c.aims.min_radius > widest.aims.min_radius:
                 widest = c
-        if widest.zones == "fitted" and splits:
+        if widest.zones == "fitted" and splits and refit:
             levels_after = min(_REFIT_LEVELS, boundary_levels)
             widest = _refit(widest, levels_after, keep, tolerances)
             # measured within faces already, by the last fit

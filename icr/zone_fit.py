@@ -136,7 +136,7 @@ def fit_fan(surface, regions, hint: ZoneFan | None = None) -> ZoneFan | None:
     the generators of every region but ``f`` (``hint``: a fan fitted to similar regions, whose
     normals start the working sets). None when some normal reaches no further than 0 or the
     seven do not positively span."""
-    gens = [surface.generators(np.asarray(r, dtype=np.int64)).reshape(-1, 6) for r in regions]
+    gens = [surface.generator_rows(np.asarray(r, dtype=np.int64))[0] for r in regions]
     normals, reach = [], []
     for f in range(len(gens)):
         fit = max_margin_normal(

@@ -1,7 +1,8 @@
 """Benchmark of the surface of fingertip centres: size and build time, with its contact sets.
 
-For the box and the knight of ``models/`` and the YCB mug and drill of ``../shared/meshes`` (skipped
-when absent), at each finger radius: the grid step used, the faces of the analysed surface, the
+For the box and the knight of ``models/``, the YCB mug and drill and the 62k-face Staunton
+knight of ``../shared/meshes`` (skipped when absent; 4.7k, 16k and 62k faces give the
+scaling), at each finger radius: the grid step used, the faces of the analysed surface, the
 time to build it (median of ``--repeats`` runs), the time of the whole analysed surface (the
 surface and the object faces each face touches, :meth:`icr.ContactSurface.with_fingertips`), the
 median number of object faces a face touches and the fraction of faces Algorithm 2 may seed.
@@ -31,6 +32,7 @@ MESHES = {
     "knight": ROOT / "models" / "knight.obj",
     "mug": ROOT.parent / "shared" / "meshes" / "ycb" / "025_mug.obj",
     "drill": ROOT.parent / "shared" / "meshes" / "ycb" / "035_power_drill.obj",
+    "knight62k": ROOT.parent / "shared" / "meshes" / "knight" / "staunton_knight.obj",
 }
 
 
@@ -48,7 +50,7 @@ def _row(name, mesh, r, spacing, repeats):
         full.append(time.perf_counter() - start)
     sizes = (a.touched[a.valid] >= 0).sum(axis=1)
     return (
-        f"{name:8s} {len(mesh.faces):7d} {1000 * r:5.1f} {1000 * s.spacing:8.3f} {s.n_faces:9d} "
+        f"{name:9s} {len(mesh.faces):7d} {1000 * r:5.1f} {1000 * s.spacing:8.3f} {s.n_faces:9d} "
         f"{statistics.median(times):8.3f} {statistics.median(full):8.3f} "
         f"{np.median(sizes):8.0f} {a.seedable.mean():8.3f}"
     )
@@ -69,13 +71,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     print(
-        f"{'mesh':8s} {'faces':>7s} {'r mm':>5s} {'step mm':>8s} {'analysed':>9s} "
+        f"{'mesh':9s} {'faces':>7s} {'r mm':>5s} {'step mm':>8s} {'analysed':>9s} "
         f"{'build s':>8s} {'total s':>8s} {'touched':>8s} {'seedable':>8s}"
     )
     for name in args.meshes:
         path = MESHES[name]
         if not path.is_file():
-            print(f"{name:8s} skipped: {path} not found")
+            print(f"{name:9s} skipped: {path} not found")
             continue
         mesh = trimesh.load(path, force="mesh")
         fingertip_surface(mesh, args.radii[0])  # warm up imports and caches
@@ -86,7 +88,7 @@ def main(argv=None) -> int:
                 try:
                     print(_row(name, mesh, r, spacing, args.repeats), flush=True)
                 except ParameterError as error:
-                    print(f"{name:8s} {len(mesh.faces):7d} {1000 * r:5.1f} skipped: {error}")
+                    print(f"{name:9s} {len(mesh.faces):7d} {1000 * r:5.1f} skipped: {error}")
     return 0
 
 

@@ -6,7 +6,7 @@ For each object: the surface of fingertip centres, Algorithm 2's grasp and its r
 contact points, as the product reported it before aim points. Prints a Markdown table and
 writes it as JSON with the machine's core count.
 
-    python scripts/tolerance_table.py [--alpha 0.5] [--seed 0] [--out table.json]
+    python scripts/tolerance_table.py [--alpha 0.5] [--seed 0] [--effort quick] [--out table.json]
     python scripts/tolerance_table.py --same-quality-as old.json   # each object at old's Q_r
 
 ``--same-quality-as`` compares at one guarantee: each object's alpha is set so that its Q_r is
@@ -27,6 +27,7 @@ import numpy as np
 
 import icr
 from icr.positioning import region_tolerances
+from icr.widening import EFFORTS
 
 ROOT = Path(__file__).resolve().parents[1]
 SHARED = ROOT.parent / "shared" / "meshes"
@@ -51,6 +52,7 @@ def main() -> None:
     ap.add_argument("--alpha", type=float, default=0.5)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--starts", type=int, default=icr.pipeline.DEFAULT_STARTS)
+    ap.add_argument("--effort", choices=EFFORTS, default="full")
     ap.add_argument("--only", nargs="*", help="names to run (default: all)")
     ap.add_argument("--out", type=Path, help="write the rows as JSON")
     ap.add_argument(
@@ -98,6 +100,7 @@ def main() -> None:
                     coverage="face",
                     objective=objective,
                     n_starts=args.starts,
+                    effort=args.effort,
                 )
             except icr.IcrError as exc:
                 out[objective] = {"error": str(exc), "seconds": time.perf_counter() - t0}
@@ -133,7 +136,10 @@ def main() -> None:
         rows.append({"object": name, "mesh": str(path), "finger_radius_m": radius, **out})
     if args.out:
         args.out.write_text(
-            json.dumps({"cores": os.cpu_count(), "alpha": args.alpha, "rows": rows}, indent=1)
+            json.dumps(
+                {"cores": os.cpu_count(), "alpha": args.alpha, "effort": args.effort, "rows": rows},
+                indent=1,
+            )
         )
 
 

@@ -45,8 +45,8 @@ class JobSettings:
     ----------
     finger_radius : float or None, m
         Fingertip radius; None: :func:`icr.pipeline.default_finger_radius`.
-    fingers, alpha, seed, objective, starts
-        As :func:`icr.pipeline.analyse` (``n_fingers``, ``n_starts``).
+    fingers, alpha, seed, objective, starts, effort
+        As :func:`icr.pipeline.analyse` (``n_fingers``, ``n_starts``, ``effort``).
     units, body : str or None
         The file's units and which body to keep (:func:`icr.load_surface`).
     samples, controls : int
@@ -65,6 +65,7 @@ class JobSettings:
     seed: int = 0
     objective: str = "tolerance"
     starts: int = DEFAULT_STARTS
+    effort: str = "full"
     units: str | None = None
     body: str | None = None
     samples: int = 200
@@ -160,6 +161,7 @@ def run_main_job(
         coverage="face",
         objective=settings.objective,
         n_starts=settings.starts,
+        effort=settings.effort,
     )
     result_path = p.save(folder / "result.json")
     plot_regions(p.surface, p.result, folder / "regions.png")

@@ -193,20 +193,24 @@ def run_study(
     n_workers=2,
     finger_radius=None,
     objective="tolerance",
+    n_starts=None,
+    effort="full",
     progress=None,
 ):
     """The alpha sweep and the positioning-error curves of one object.
 
     Regions are computed for spherical fingertips (``finger_radius``, default
     :func:`icr.pipeline.default_finger_radius`; 0 for point contacts) with face coverage and
-    ``objective``. For each alpha: ``Q_r``, region sizes and areas, number of guaranteed grasps
-    and tolerance. At ``alpha``, the aim points of the regions and the first force-closure
-    grasp are perturbed with errors of standard deviation ``sigma_factors`` times the
-    tolerance (default 0.1 to 5), ``n`` grasps per level, ``n_physics`` of them simulated.
+    ``objective`` (with ``n_starts`` further starts, default the pipeline's, and ``effort``:
+    :func:`icr.compute_icr`). For each alpha: ``Q_r``, region sizes and areas, number of
+    guaranteed grasps and tolerance. At ``alpha``, the aim points of the regions and the first
+    force-closure grasp are perturbed with errors of standard deviation ``sigma_factors``
+    times the tolerance (default 0.1 to 5), ``n`` grasps per level, ``n_physics`` of them
+    simulated.
     """
     import mujoco
 
-    from icr.pipeline import analyse, default_finger_radius
+    from icr.pipeline import DEFAULT_STARTS, analyse, default_finger_radius
 
     from .config import DEFAULT_CONFIG
     from .scene import resolve_config
@@ -222,10 +226,18 @@ def run_study(
             warnings.simplefilter("ignore")  # kept in the surface and its results
             base = icr.load_surface(mesh_or_path)
     radius = default_finger_radius(base) if finger_radius is None else float(finger_radius)
+    starts = DEFAULT_STARTS if n_starts is None else int(n_starts)
     sweep, pipelines = [], {}
     for a in sorted(set(alphas) | {alpha}, reverse=True):
         p = analyse(
-            base, finger_radius=radius, coverage="face", alpha=a, seed=seed, objective=objective
+            base,
+            finger_radius=radius,
+            coverage="face",
+            alpha=a,
+            seed=seed,
+            objective=objective,
+            effort=effort,
+            n_starts=starts,
         )
         pipelines[a] = p
         r = p.result
@@ -309,6 +321,8 @@ def run_study(
         "n_physics": n_physics,
         "finger_radius_m": radius,
         "objective": objective,
+        "n_starts": starts,
+        "effort": effort,
         "sigma_factors": list(factors),
         "sigmas_m": sigmas,
         "tolerance_m": tol,

@@ -253,6 +253,10 @@ def test_study_writes_its_report_folder(tmp_path, capsys):
             "--sigmas",
             "0.3",
             "5",
+            "--starts",
+            "1",
+            "--effort",
+            "quick",
             "--out-dir",
             out,
         ],
@@ -262,6 +266,8 @@ def test_study_writes_its_report_folder(tmp_path, capsys):
     assert "Alpha sweep" in stdout and "Positioning errors" in stdout
     d = json.loads((out / "study.json").read_text())
     assert d["schema"] == "icr-study/1"
+    # the tolerance objective's options reach the study (--starts was once ignored there)
+    assert d["settings"]["n_starts"] == 1 and d["settings"]["effort"] == "quick"
     assert [a["alpha"] for a in d["alpha_sweep"]] == [0.75, 0.5]
     # fingers perturbed about the aim points, for 8 mm fingertips: within the tolerance the
     # guarantee holds; larger errors leave the regions more often

@@ -251,3 +251,33 @@ def test_face_lists_agree_with_trimeshs_padded_vertex_faces():
             assert g[g >= 0].tolist() == sorted(set(r[r >= 0].tolist()))
         np.testing.assert_array_equal(_coplanar_ring(mesh, got), coplanar_ring_loop(mesh, got))
         np.testing.assert_array_equal(_flat_vertex_normals(mesh), flat_vertex_normals_padded(mesh))
+
+
+def test_unpadded_generator_rows_are_each_faces_own():
+    """``generator_rows`` gives each face exactly its own generators, in the table's order, and
+    the reach over them (``face_reach_of``, one ``reduceat``) equals the minimum over the padded
+    array of :meth:`ContactSurface.generators` (padding repeats a face's own generator); on a
+    point-contact surface it is the corner wrenches."""
+    from icr.regions import face_reach_of
+
+    rng = np.random.default_rng(3)
+    tips = _fingertip_surface(MODELS / "knight.obj", 0.0044)
+    point = icr.load_surface(MODELS / "knight.obj")
+    normals = rng.normal(size=(5, 6))
+    for surface in (tips, point):
+        faces = rng.choice(surface.n_faces, 300, replace=False)
+        for estimate in (False, True):
+            rows, begin = surface.generator_rows(faces, estimate=estimate)
+            padded = surface.estimate_generators(faces) if estimate else surface.generators(faces)
+            ends = np.append(begin[1:], len(rows))
+            for k in range(len(faces)):
+                own = rows[begin[k] : ends[k]]
+                assert len(own) >= 1
+                # every padded generator is one of the face's own, and each own one is there
+                d = np.abs(padded[k][:, None] - own[None]).max(axis=2)
+                assert (d.min(axis=1) == 0).all() and (d.min(axis=0) == 0).all()
+            reach = face_reach_of(surface, faces, normals, estimate=estimate)
+            # the same dot products; only BLAS's order of summation may differ
+            np.testing.assert_allclose(
+                reach, (padded @ normals.T).min(axis=1), rtol=1e-12, atol=1e-15
+            )

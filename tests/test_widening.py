@@ -12,7 +12,7 @@ from conftest import MODELS
 from reference import quality_qhull
 
 import icr
-from icr.widening import certify_regions, linear_tolerance, score_grasp
+from icr.widening import certify_regions, linear_tolerance, score_grasp, tolerance_tradeoff
 
 # qhull's facet offsets on order-one wrenches carry ~1e-15 rounding: far below any Q_r here
 QHULL_SLACK = 1e-12
@@ -56,6 +56,40 @@ def test_every_grasp_in_the_certified_regions_keeps_q_r(box_runs, which):
     w = _random_region_wrenches(p.surface, p.result.regions, np.random.default_rng(which), 3000)
     worst = min(quality_qhull(x) for x in w)
     assert worst >= p.result.min_quality - QHULL_SLACK, (worst, p.result.min_quality)
+
+
+def test_quick_effort_keeps_the_guarantee_and_is_never_wider(box_runs):
+    """``effort="quick"`` skips the last zone fits, whose regions the full effort keeps only
+    where wider: the same Q_r, a tolerance no larger than the full effort's, the effort
+    recorded, and the guarantee (qhull on grasps anywhere in its regions)."""
+    full = box_runs[1]
+    quick = icr.run_pipeline(
+        full.searched, alpha=0.5, seed=0, coverage="face", objective="tolerance", effort="quick"
+    )
+    assert quick.result.min_quality == full.result.min_quality
+    assert quick.result.history["effort"] == "quick" and full.result.history["effort"] == "full"
+    assert 0 < quick.result.tolerance["min_m"] <= full.result.tolerance["min_m"]
+    w = _random_region_wrenches(quick.surface, quick.result.regions, np.random.default_rng(4), 3000)
+    worst = min(quality_qhull(x) for x in w)
+    assert worst >= quick.result.min_quality - QHULL_SLACK, (worst, quick.result.min_quality)
+    for bad in (
+        lambda: icr.run_pipeline(full.searched, coverage="face", objective="tolerance", effort="-"),
+        lambda: tolerance_tradeoff(full, alphas=[0.5], effort="fast"),
+    ):
+        with pytest.raises(icr.ParameterError, match="effort must be one of"):
+            bad()
+
+
+def test_the_same_seed_gives_the_same_result_bit_for_bit(box_runs):
+    """The certification measures its candidates in two threads: the result must not depend on
+    which finishes first (the regions, aim points, tolerance and zones, exactly)."""
+    first = box_runs[1].result
+    again = icr.run_pipeline(
+        box_runs[1].searched, alpha=0.5, seed=0, coverage="face", objective="tolerance"
+    ).result
+    assert again.regions == first.regions and again.grasp == first.grasp
+    assert again.aim_points == first.aim_points and again.tolerance == first.tolerance
+    assert again.zone_normals == first.zone_normals
 
 
 def test_aim_points_lie_in_their_regions(box_runs):

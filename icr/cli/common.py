@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..errors import IcrError
 from ..surface import UNITS
+from ..widening import EFFORTS
 
 DEFAULT_MODEL = Path(__file__).resolve().parents[2] / "models" / "knight.obj"
 
@@ -105,6 +106,13 @@ def add_core_options(p, *, objective: str, finger_radius):
         default=2,
         help="further random starts of the tolerance objective (default 2)",
     )
+    p.add_argument(
+        "--effort",
+        choices=EFFORTS,
+        default="full",
+        help="the tolerance objective's certification: full (default), or quick, without its "
+        "last fits of the zones: 1.1 to 3 times faster on YCB scans, 0 to 18 %% narrower",
+    )
     if finger_radius is None:
         p.add_argument(
             "--finger-radius",
@@ -186,7 +194,8 @@ def summary(p, wall: float) -> str:
                 f"{len(p.widening.start_tolerances)} starts in "
                 f"{t['tolerance_search'] * 1e3:.0f} ms; smallest tolerance "
                 f"{mm(r.history['certified_tolerance_m']['algorithm_2'])} mm about Algorithm 2's "
-                f"grasp -> {mm(r.history['certified_tolerance_m']['chosen'])} mm, same Q_r"
+                f"grasp -> {mm(r.history['certified_tolerance_m']['chosen'])} mm, same Q_r, "
+                f"{r.history.get('effort', 'full')} effort"
             ]
             if p.widening is not None
             else []

@@ -86,6 +86,7 @@ def job_settings(args, *, workers: int = 2):
         seed=args.seed,
         objective=args.objective,
         starts=args.starts,
+        effort=args.effort,
         units=args.units,
         body=args.body,
         samples=args.samples,

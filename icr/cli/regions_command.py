@@ -78,7 +78,9 @@ def _write_tradeoff(p, out: Path, args):
 
     # the tolerance objective's own starts (its result is the row at its alpha), else --starts
     n_starts = None if p.widening is not None else args.starts
-    rows = tolerance_tradeoff(p, alphas=args.tradeoff_alphas, n_starts=n_starts, seed=args.seed)
+    rows = tolerance_tradeoff(
+        p, alphas=args.tradeoff_alphas, n_starts=n_starts, seed=args.seed, effort=args.effort
+    )
     table = [
         "| alpha | Q_r | tolerance, objective quality (mm) | tolerance, objective tolerance (mm) |",
         "|---|---|---|---|",
@@ -115,6 +117,7 @@ def run(args) -> int:
         method=args.method,
         objective=args.objective,
         n_starts=args.starts,
+        effort=args.effort,
     )
     wall = time.perf_counter() - t0
     print(summary(p, wall))

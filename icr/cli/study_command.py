@@ -115,6 +115,8 @@ def run(args) -> int:
             n_workers=args.workers or 2,
             finger_radius=args.finger_radius,
             objective=args.objective,
+            n_starts=args.starts,
+            effort=args.effort,
             progress=bar.update,
         )
     (folder / "study.json").write_text(json.dumps(report.to_dict(), indent=1) + "\n")
