@@ -185,7 +185,7 @@ def _screened(points, a, b, lengths, step, most, *, every_contender: bool = Fals
     samples = a[rep] + t[:, None] * (b - a)[rep]
     spacing = float((lengths / counts).max())
     tree = cKDTree(samples)
-    upper, _ = tree.query(points, workers=-1)  # both cores: bit for bit the same
+    upper, _ = tree.query(points, workers=-1)  # every core: bit for bit the same
     lower = np.maximum(upper - spacing / 2, 0.0)
     exact = np.argsort(-lower)[:most]
     if every_contender:

@@ -473,14 +473,14 @@ def tolerance_tradeoff(
     r = pipeline.result
     q = r.quality
     gen = np.random.default_rng([seed, 7])
+    if effort is None:
+        effort = r.history.get("effort", "full")
+    check_effort(effort)  # before the starts' searches
     own = n_starts is None and pipeline.widening is not None and pipeline.widening.starts
     if own:
         starts = list(pipeline.widening.starts)
     else:
         starts = [grasp, *extra_starts(surface, 2 if n_starts is None else n_starts, gen)]
-    if effort is None:
-        effort = r.history.get("effort", "full")
-    check_effort(effort)
     rows = []
     for alpha in alphas:
         check_range("alpha", alpha, low=0, low_open=True, high=1)
@@ -775,14 +775,18 @@ def _refit(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certif
     return cert
 
 
-def _polished(cert: Certified, levels: int, keep, tolerances: Tolerances) -> Certified:
+def _polished(
+    cert: Certified, levels: int, keep, tolerances: Tolerances, *, measured: bool = False
+) -> Certified:
     """Fitted regions, their aim points searched within faces (:func:`icr.aim_points`), fitted
     once more about those points and their boundaries split ``levels`` more times; kept if
     wider, measured the same way. The search compares aim points at centroids and corners only;
     the discs of this last fit start from the true farthest points. With 8 mm fingertips at
     alpha 0.5, seed 0 (``scripts/tolerance_table.py``): the power drill 2.96 -> 3.10 mm, the
-    banana 2.97 -> 3.09, the mustard bottle 2.98 -> 3.22, the mug 2.34 -> 2.42."""
-    cert = _measured_within_faces(cert)
+    banana 2.97 -> 3.09, the mustard bottle 2.98 -> 3.22, the mug 2.34 -> 2.42. ``measured``:
+    ``cert``'s aim points were searched within faces already."""
+    if not measured:
+        cert = _measured_within_faces(cert)
     again = fit_zones(cert, tolerances, within_faces=True)
     if again is cert:
         return cert
@@ -899,11 +903,18 @@ def certify_best(
                 widest = c
         if widest.zones == "fitted" and splits and refit:
             levels_after = min(_REFIT_LEVELS, boundary_levels)
-            widest = _refit(widest, levels_after, keep, tolerances)
-            # measured within faces already, by the last fit
-            return _widest_of(
-                _polished(widest, levels_after, keep, tolerances), refined, measured=True
+            # the quick effort's answer, measured within faces: the refits compare tolerances
+            # at centroids and corners only, so one they keep may measure narrower within faces
+            before = _measured_within_faces(widest)
+            refitted = _refit(widest, levels_after, keep, tolerances)
+            if refitted is widest:
+                refitted = before
+            polished = _polished(
+                refitted, levels_after, keep, tolerances, measured=refitted is before
             )
+            if before.aims.min_radius > polished.aims.min_radius:
+                polished = before
+            return _widest_of(polished, refined, measured=True)
         return _widest_of(widest, refined)
     best = first
     for c in found[1:]:
