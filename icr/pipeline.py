@@ -326,8 +326,9 @@ def compute_icr(
         Further random starts of the tolerance objective.
     effort : {"full", "quick"}
         How much of the tolerance objective's certification to run: "quick" skips the last
-        fits of the zones (:data:`icr.widening.EFFORTS`): 1.1 to 3 times faster with 8 mm
-        fingertips on YCB scans, 0 to 18 % narrower (never wider).
+        fits of the zones (:data:`icr.widening.EFFORTS`): 1.6 to 3 times faster with 8 mm
+        fingertips on YCB scans, 4 to 18 % narrower (never wider). Ignored by the quality
+        objective, which has no such fits.
     tolerances : Tolerances
     units, body : str, optional
         The file's units and which body to keep: see :func:`load_surface`.

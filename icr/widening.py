@@ -70,11 +70,11 @@ EFFORTS = ("full", "quick")
 without the further fits of the zones about the widest fitted regions and their aim points
 (:func:`_refit`, :func:`_polished`), whose regions the full effort keeps only where wider: it
 is never narrower than the quick one. Measured with 8 mm fingertips at alpha 0.5, seed 0, 2 cores
-(``scripts/tolerance_table.py --effort``, surface and objective): the YCB mug 2.42 mm in 43.8
-s, quick 1.99 mm in 14.8 s; banana 3.09 / 2.57 mm, 38.6 / 14.1 s; power drill 3.10 / 2.93 mm,
-29.4 / 15.3 s; cracker box 3.82 / 3.79 mm, 18.9 / 14.9 s; the knight with 4 mm fingertips
-1.14 mm both, 17.7 / 16.3 s: 1.1 to 3 times faster, 0 to 18 % narrower (two table runs, one
-after the other, before the certification's candidates ran in two threads)."""
+(``scripts/tolerance_table.py --effort``, surface and objective, full / quick): the YCB mug
+2.42 / 1.99 mm in 26.4 / 8.7 s; banana 3.09 / 2.57 mm, 20.2 / 8.2 s; power drill 3.10 / 2.93
+mm, 16.2 / 8.5 s; cracker box 3.40 / 3.25 mm, 14.5 / 9.0 s; the knight with 4 mm fingertips
+1.33 / 1.26 mm, 17.3 / 12.2 s: 1.4 to 3 times faster, 1 to 18 % narrower (two table runs, one
+after the other)."""
 
 
 def check_effort(effort: str) -> None:

@@ -111,7 +111,8 @@ def add_core_options(p, *, objective: str, finger_radius):
         choices=EFFORTS,
         default="full",
         help="the tolerance objective's certification: full (default), or quick, without its "
-        "last fits of the zones: 1.1 to 3 times faster on YCB scans, 0 to 18 %% narrower",
+        "last fits of the zones: 1.6 to 3 times faster on YCB scans, 4 to 18 %% narrower "
+        "(no effect with --objective quality)",
     )
     if finger_radius is None:
         p.add_argument(
