@@ -100,7 +100,6 @@ def _write_tradeoff(p, out: Path, args):
 
 def run(args) -> int:
     from ..pipeline import analyse
-    from ..plots import plot_convergence, plot_regions
 
     args.plot = png(args.plot)
     mesh = mesh_arg(args)
@@ -130,6 +129,8 @@ def run(args) -> int:
     if args.tradeoff:
         _write_tradeoff(p, out, args)
     if args.plot:
+        from ..plots import plot_convergence, plot_regions  # matplotlib: 1 s to import
+
         base = Path(args.plot)
         base.parent.mkdir(parents=True, exist_ok=True)
         stem = base.with_suffix("")
