@@ -169,6 +169,7 @@ def run_pipeline(
             surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
         )
     widening = None
+    separation = None  # fingertips' regions cut apart (icr.widening.kept_apart)
     grasp, final, aims = opt.grasp, regions, None
     timings = {"fc_search": search.seconds, "optimization": opt.seconds, "regions": regions.seconds}
     initial, optimal = search.grasp, opt.grasp
@@ -201,6 +202,18 @@ def run_pipeline(
             refit=effort == "full",
         )
         timings["certification"] = time.perf_counter() - t0
+        if cert.surface.kind == "fingertip":  # no two fingertips may overlap anywhere
+            from .widening import kept_apart
+
+            t0 = time.perf_counter()
+            before = cert.aims.min_radius
+            cert, removed = kept_apart(cert)
+            timings["separation"] = time.perf_counter() - t0
+            separation = {
+                "faces_removed": removed,
+                "tolerance_before_m": _finite(before),
+                "tolerance_after_m": _finite(cert.aims.min_radius),
+            }
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
     notes = list(surface.warnings)
@@ -221,6 +234,8 @@ def run_pipeline(
         }
         history["zones"] = cert.zones
         history["effort"] = effort
+    if separation is not None:
+        history["separation"] = separation
     patches = None
     if surface.touched is not None:  # the object faces each region's fingertip touches
         t = surface.touched

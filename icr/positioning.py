@@ -336,10 +336,13 @@ class Clearance:
     pair : (int, int)
         The two regions nearest each other.
     upper, lower : float, metres
-        Bounds of the least distance between their points: ``upper`` is the least distance
-        between their faces' vertices (points of both regions, so the least distance is at most
-        that), ``lower`` is ``upper`` less the longest edge of each region's faces (every point
-        of a face lies within its longest edge of one of its vertices).
+        Bounds of the least distance between the points of two regions: ``upper`` is the least
+        distance between the faces' vertices of ``pair`` (points of both regions, so their least
+        distance is at most that); ``lower`` bounds every pair of regions from below, the larger
+        of the least vertex distance less the longest edge of each region's faces (every point
+        of a face lies within its longest edge of one of its vertices) and the gap between the
+        two regions along the line of their aim points (or of their vertices' means): points
+        ``x``, ``y`` of the two have ``|y - x| >= (y - x) . u`` for a unit ``u``.
     """
 
     pair: tuple[int, int]
@@ -347,11 +350,24 @@ class Clearance:
     lower: float
 
 
-def region_clearance(surface, regions) -> Clearance | None:
+def _gap_along(points_i, points_j, u) -> float:
+    """The least of ``(y - x) . u`` over ``x`` of ``points_i`` and ``y`` of ``points_j``: a
+    lower bound of the distance between any point of the hull of one and of the other."""
+    return float((points_j @ u).min() - (points_i @ u).max())
+
+
+def _direction(a, b) -> np.ndarray:
+    d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+    n = float(np.linalg.norm(d))
+    return d / n if n > 0 else d
+
+
+def region_clearance(surface, regions, aims=None) -> Clearance | None:
     """The two regions that come nearest each other, with bounds of how near (:class:`Clearance`):
     on a surface of fingertip centres, fingertips of radius ``r`` centred in two regions can
-    overlap only if ``lower < 2 r``, and do for some placements if ``upper < 2 r``. None for
-    fewer than two regions."""
+    overlap only if ``lower < 2 r``, and do for some placements if ``upper < 2 r``. ``aims``:
+    the regions' aim points ``(k, 3)``, whose lines give the gap bound (:func:`separated_regions`
+    cuts regions apart along them). None for fewer than two regions."""
     if len(regions) < 2:
         return None
     verts = np.asarray(surface.mesh.vertices)
@@ -362,12 +378,65 @@ def region_clearance(surface, regions) -> Clearance | None:
         points.append(verts[distinct(faces)])
         tri = verts[faces]
         edges.append(float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max()))
+    centres = np.asarray(aims, dtype=float) if aims is not None else None
+    if centres is None:
+        centres = np.array([p.mean(axis=0) for p in points])
     trees = [cKDTree(p) for p in points]
-    best = None
+    best, lower = None, np.inf
     for i in range(len(regions)):
         for j in range(i + 1, len(regions)):
             d = float(trees[j].query(points[i])[0].min())
             if best is None or d < best[0]:
                 best = (d, i, j)
+            gap = _gap_along(points[i], points[j], _direction(centres[i], centres[j]))
+            lower = min(lower, max(d - edges[i] - edges[j], gap, 0.0))
     d, i, j = best
-    return Clearance((i, j), d, max(d - edges[i] - edges[j], 0.0))
+    return Clearance((i, j), d, lower)
+
+
+def separated_regions(surface, regions, aim_points_, seeds=()) -> tuple[tuple, int]:
+    """Regions cut apart so that fingertips centred anywhere in two of them never overlap:
+    ``(regions, faces removed)``.
+
+    On a surface of fingertip centres, spheres of radius ``r`` overlap when their centres come
+    closer than ``2 r``. For two regions ``i``, ``j`` that come that close, with aim points
+    ``a_i``, ``a_j`` (``d_ij`` apart, unit ``u`` from ``a_i`` to ``a_j``, midpoint ``m``),
+    region ``i`` keeps only the faces whose corners all lie on its side of the plane
+    ``(x - m) . u = -r`` and region ``j`` those beyond ``(x - m) . u = r``: faces are the hulls
+    of their corners, so every two points ``x``, ``y`` of the kept faces have
+    ``|y - x| >= (y - x) . u >= 2 r``. Removing faces keeps the guarantee (any grasp of the cut
+    regions is one of the regions'), and the tolerance discs about the aim points are kept
+    whole (Euclidean), since a miss ``t <= (d - 2 r) / 2`` (:attr:`AimPoints.apart`) keeps
+    ``(x - m) . u <= t - d_ij / 2 <= -r``; a face crossing the plane inside such a disc's
+    surface reach may go, so measure the tolerance again on the cut regions. ``seeds``: a face
+    per region that stays (the grasp's; region ``i`` starts with it), even when it crosses a
+    plane. Regions of a surface without fingertips come back as they are.
+    """
+    r = float(surface.finger_radius) if surface.kind == "fingertip" else 0.0
+    out = [np.asarray(f, dtype=np.int64) for f in regions]
+    if r <= 0 or len(out) < 2:
+        return tuple(tuple(int(f) for f in x) for x in out), 0
+    aims = np.asarray(aim_points_, dtype=float)
+    tri = np.asarray(surface.mesh.triangles)
+    keep = [np.ones(len(x), dtype=bool) for x in out]
+    seed_of = list(seeds) + [None] * (len(out) - len(seeds))
+    for i in range(len(out)):
+        for j in range(i + 1, len(out)):
+            u = _direction(aims[i], aims[j])
+            m = 0.5 * (aims[i] + aims[j])
+            # corners' positions along u, relative to the midpoint: (faces, 3)
+            si = (tri[out[i]] - m) @ u
+            sj = (tri[out[j]] - m) @ u
+            if si.max() <= -r and sj.min() >= r:
+                continue  # apart already along this line
+            if float(np.linalg.norm(aims[j] - aims[i])) <= 2 * r:
+                continue  # aim points too close to cut between (the tolerance is nil)
+            keep[i] &= si.max(axis=1) <= -r
+            keep[j] &= sj.min(axis=1) >= r
+    removed = 0
+    for k, x in enumerate(out):
+        if seed_of[k] is not None:
+            keep[k] |= x == int(seed_of[k])
+        removed += int((~keep[k]).sum())
+        out[k] = x[keep[k]]
+    return tuple(tuple(int(f) for f in x) for x in out), removed

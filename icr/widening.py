@@ -510,6 +510,8 @@ def tolerance_tradeoff(
             fit=True,
             refit=effort == "full",
         )
+        if best.surface.kind == "fingertip":  # as the run's own regions are
+            best, _ = kept_apart(best)
         plain, widest = ref.aims.min_radius, best.aims.min_radius
         rows.append(
             {
@@ -816,6 +818,33 @@ def _widest_of(widest: Certified, reference: Certified, *, measured: bool = Fals
     if fine_reference.aims.min_radius > widest.aims.min_radius:
         widest = fine_reference
     return widest, fine_reference
+
+
+def kept_apart(cert: Certified, rounds: int = 4) -> tuple[Certified, int]:
+    """Certified regions on a surface of fingertip centres cut apart where fingertips centred
+    in two of them could overlap (:func:`icr.positioning.separated_regions`), the aim points
+    measured again on the cut regions, and cut again along the new aim points' lines until a
+    round removes nothing (at most ``rounds``): ``(cert, faces removed)``. Then every two
+    regions that come within a fingertip's diameter are apart along their aim points' line, as
+    :func:`icr.positioning.region_clearance` checks, unless a grasp's face (a region's first,
+    kept) or aim points nearer than a diameter stand in the way. The grasp, its zones and
+    ``Q_r`` are unchanged: any grasp of the cut regions is one of the regions'."""
+    from .positioning import separated_regions
+
+    removed = 0
+    for _ in range(rounds):
+        faces, n = separated_regions(
+            cert.surface, cert.regions.faces, cert.aims.points, cert.grasp.faces
+        )
+        if n == 0:
+            break
+        removed += n
+        cert = replace(
+            cert,
+            regions=replace(cert.regions, faces=faces),
+            aims=aim_points(cert.surface, faces),
+        )
+    return cert, removed
 
 
 def certify_best(

@@ -10,6 +10,7 @@ import pytest
 import trimesh
 from conftest import MODELS, shared_mesh
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 import icr
 from icr.fingertip_field import contact_sets, feature_faces, features_of
@@ -48,7 +49,8 @@ def test_coal_contacts_of_region_points_keep_the_guarantee(name):
     sampled again; a quarter at face corners): the contact coal finds there (nearest point,
     normal from it to the centre) has a wrench inside its region's zone, so every grasp with
     one such finger per region keeps Q_r; the sphere centred there touches the object (its gap
-    is the finger radius). Few contacts touch an object face the samples did not record."""
+    is the finger radius). Few contacts touch an object face the samples did not record, and no
+    two fingertips centred in two regions overlap."""
     path = MODELS / "knight.obj" if name == "knight" else shared_mesh("ycb/025_mug.obj")
     radius = 0.0044 if name == "knight" else 0.008
     with warnings.catch_warnings():
@@ -81,6 +83,10 @@ def test_coal_contacts_of_region_points_keep_the_guarantee(name):
     # radius), and above it only where they span one of its creases (the sphere touching two
     # object points at once): never farther than r plus the distance to the nearest vertex of
     # the surface as built, which lies at distance r (the distance is 1-Lipschitz)
+    # and fingertips centred in two regions never overlap (icr.widening.kept_apart)
+    for i in range(len(centres)):
+        for j in range(i + 1, len(centres)):
+            assert cdist(centres[i], centres[j]).min() >= 2 * radius * (1 - 1e-9), (i, j)
     gaps, points = np.concatenate(gaps), np.concatenate(centres)
     snapped, _ = cKDTree(np.asarray(surface.fingertip.vertices)).query(points)
     assert gaps.min() >= 0.95 * radius

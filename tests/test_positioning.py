@@ -213,3 +213,52 @@ def test_aim_points_move_apart_when_fingertips_would_touch(box_surface):
     assert aims.min_radius == pytest.approx(0.02, abs=1e-12)
     assert aims.apart >= aims.min_radius
     assert np.linalg.norm(aims.points[0] - aims.points[1]) >= 2 * (0.03 + aims.min_radius)
+
+
+def test_regions_are_cut_apart_where_fingertips_would_overlap(box_surface):
+    """Two strips of the box's top side 30 mm apart (x < -0.02 m, x > 0.01 m) with fingertips
+    of 20 mm, whose centres must stay 40 mm apart. Against brute force: after the cut, no two
+    points sampled on the two regions' faces (corners included) are nearer than 40 mm, each cut
+    region is a subset of its region that keeps every face lying inside the tolerance disc
+    about its aim point (the cut never reaches the discs), faces were removed (the strips'
+    near corners: the aim points lie apart along the strips), the clearance's lower bound
+    along the aim points' line sees the 40 mm, and a seed face across the cut stays."""
+    from dataclasses import replace
+
+    from scipy.spatial.distance import cdist
+
+    from icr.positioning import region_clearance, separated_regions
+
+    r = 0.02
+    side = _top_side(box_surface)
+    x = box_surface.mesh.triangles[side][:, :, 0]
+    left = side[(x <= -0.02 + 1e-12).all(axis=1)]
+    right = side[(x >= 0.01 - 1e-12).all(axis=1)]
+    tips = replace(box_surface, kind="fingertip", finger_radius=r)
+    aims = icr.aim_points(tips, [left, right])
+    assert region_clearance(tips, [left, right], aims.points).upper < 2 * r  # they overlap
+    cut, removed = separated_regions(tips, [left, right], aims.points)
+    assert removed == len(left) + len(right) - len(cut[0]) - len(cut[1]) > 0
+    tri = tips.mesh.triangles
+    rng = np.random.default_rng(3)
+    samples = []
+    for before, after, aim in zip([left, right], cut, aims.points, strict=True):
+        after = np.asarray(after)
+        assert set(after.tolist()) < set(before.tolist())
+        inside = before[(np.linalg.norm(tri[before] - aim, axis=2) <= aims.min_radius).all(axis=1)]
+        assert inside.size and set(inside.tolist()) <= set(after.tolist())
+        bary = np.vstack([np.eye(3), rng.dirichlet(np.ones(3), size=3000)])
+        picks = np.concatenate([np.repeat(after, 3), rng.choice(after, 3000)])
+        w = np.vstack([np.tile(np.eye(3), (len(after), 1)), bary[3:]])
+        samples.append(np.einsum("nk,nkd->nd", w, tri[picks]))
+    assert cdist(samples[0], samples[1]).min() >= 2 * r - 1e-12
+    assert region_clearance(tips, cut, aims.points).lower >= 2 * r - 1e-12
+    # the seed stays where it crosses the cut
+    crossing = int(left[np.argmax(x[np.isin(side, left)].max(axis=1))])
+    seeded, _ = separated_regions(tips, [left, right], aims.points, seeds=[crossing, right[0]])
+    assert crossing in seeded[0] and seeded[0] != cut[0]
+    # point contacts are never cut
+    assert separated_regions(box_surface, [left, right], aims.points) == (
+        (tuple(left.tolist()), tuple(right.tolist())),
+        0,
+    )

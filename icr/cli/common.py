@@ -215,14 +215,17 @@ def clearance_lines(p) -> list[str]:
     from ..positioning import region_clearance
 
     r = p.surface.finger_radius
-    c = region_clearance(p.surface, p.result.regions) if r > 0 else None
+    res = p.result
+    c = region_clearance(p.surface, res.regions, res.aim_points) if r > 0 else None
     if c is None:
         return []
     i, j = c.pair
+    cut = (res.history.get("separation") or {}).get("faces_removed", 0)
+    cut = f"; {cut:,} faces where they could were cut off" if cut else ""
     if c.lower >= 2 * r:
         return [
             f"clearance   fingertips never overlap: the regions are at least "
-            f"{c.lower * 1e3:.3g} mm apart (twice the radius is {2 * r * 1e3:.3g} mm)"
+            f"{c.lower * 1e3:.3g} mm apart (twice the radius is {2 * r * 1e3:.3g} mm){cut}"
         ]
     how = "overlap for some placements" if c.upper < 2 * r else "may overlap"
     if (p.result.tolerance or {}).get("min_m"):  # the tolerance keeps fingertips apart
