@@ -155,7 +155,8 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
     and qhull alone, a grasp of seven fingertips centred anywhere on the regions (a third at
     region face corners), each touching the object at its nearest point (found by brute force
     over every object triangle), keeps Q_r; and the regions' contact patches hold the object
-    faces those fingertips touch. The tolerance objective's regions are those of fitted zones."""
+    faces those fingertips touch; no two fingertips centred in two regions overlap. The
+    tolerance objective's regions are those of fitted zones."""
     result = icr.compute_icr(
         MODELS / "box.obj",
         alpha=0.5,
@@ -177,6 +178,21 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
         near = trimesh.triangles.closest_point(tri, np.tile(aim, (len(tri), 1)))
         assert np.linalg.norm(near - aim, axis=1).min() < 1e-12
     _check_tolerance(d, analysed)
+    # fingertips centred anywhere in two regions never overlap: corners and random points of
+    # the regions' faces, every pair of regions (scipy's cdist); the grasp's own faces are
+    # never cut (Algorithm 2's grasp on the box puts fingertips 0 and 5 6.4 mm apart)
+    from scipy.spatial.distance import cdist
+
+    gen = np.random.default_rng(1)
+    points = []
+    for region, seed in zip(d["regions"], d["grasp"]["faces"], strict=True):
+        assert region[0] == seed
+        tri = analysed.triangles[region[1:]]
+        inner = np.einsum("nk,nkd->nd", gen.dirichlet(np.ones(3), len(tri)), tri)
+        points.append(np.vstack([tri.reshape(-1, 3), inner]))
+    for i in range(len(points)):
+        for j in range(i + 1, len(points)):
+            assert cdist(points[i], points[j]).min() >= 2 * 0.008 * (1 - 1e-9), (i, j)
     # the patches index the object's faces as analysed: the box refined, written beside
     solid = path.parent / d["surface"]["object_path"]
     assert hashlib.sha256(solid.read_bytes()).hexdigest() == d["surface"]["object_sha256"]

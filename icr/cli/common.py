@@ -228,7 +228,12 @@ def clearance_lines(p) -> list[str]:
             f"{c.lower * 1e3:.3g} mm apart (twice the radius is {2 * r * 1e3:.3g} mm){cut}"
         ]
     how = "overlap for some placements" if c.upper < 2 * r else "may overlap"
-    if (p.result.tolerance or {}).get("min_m"):  # the tolerance keeps fingertips apart
+    # the regions' first faces (the grasp's) are never cut: are they what comes too close?
+    rest = [x[1:] if len(x) > 1 else x for x in res.regions]
+    others = region_clearance(p.surface, rest, res.aim_points)
+    if others is not None and others.lower >= 2 * r:
+        how += " only on the grasp's own faces, which put them that close"
+    if (res.tolerance or {}).get("min_m"):  # the tolerance keeps fingertips apart
         how += ", never within the tolerance of their aim points"
     return [
         f"clearance   regions {i} and {j} come within {c.upper * 1e3:.3g} mm of each other: "
