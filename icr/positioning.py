@@ -350,6 +350,19 @@ class Clearance:
     lower: float
 
 
+def _vertices_and_edges(surface, regions):
+    """Each region's distinct vertices ``(v_i, 3)`` and its faces' longest edge (metres)."""
+    verts = np.asarray(surface.mesh.vertices)
+    tris = np.asarray(surface.mesh.faces)
+    points, edges = [], []
+    for region in regions:
+        faces = tris[np.asarray(region, dtype=np.int64)]
+        points.append(verts[distinct(faces)])
+        tri = verts[faces]
+        edges.append(float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max()))
+    return points, edges
+
+
 def _gap_along(points_i, points_j, u) -> float:
     """The least of ``(y - x) . u`` over ``x`` of ``points_i`` and ``y`` of ``points_j``: a
     lower bound of the distance between any point of the hull of one and of the other."""
@@ -370,14 +383,7 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
     cuts regions apart along them). None for fewer than two regions."""
     if len(regions) < 2:
         return None
-    verts = np.asarray(surface.mesh.vertices)
-    tris = np.asarray(surface.mesh.faces)
-    points, edges = [], []
-    for region in regions:
-        faces = tris[np.asarray(region, dtype=np.int64)]
-        points.append(verts[distinct(faces)])
-        tri = verts[faces]
-        edges.append(float(np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=2).max()))
+    points, edges = _vertices_and_edges(surface, regions)
     centres = np.asarray(aims, dtype=float) if aims is not None else None
     if centres is None:
         centres = np.array([p.mean(axis=0) for p in points])
@@ -420,8 +426,13 @@ def separated_regions(surface, regions, aim_points_, seeds=()) -> tuple[tuple, i
     tri = np.asarray(surface.mesh.triangles)
     keep = [np.ones(len(x), dtype=bool) for x in out]
     seed_of = list(seeds) + [None] * (len(out) - len(seeds))
+    points, edges = _vertices_and_edges(surface, out)
+    trees = [cKDTree(x) for x in points]
     for i in range(len(out)):
         for j in range(i + 1, len(out)):
+            near = float(trees[j].query(points[i])[0].min())
+            if near - edges[i] - edges[j] >= 2 * r:
+                continue  # too far apart for fingertips to meet
             u = _direction(aims[i], aims[j])
             m = 0.5 * (aims[i] + aims[j])
             # corners' positions along u, relative to the midpoint: (faces, 3)

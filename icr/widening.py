@@ -822,14 +822,16 @@ def _widest_of(widest: Certified, reference: Certified, *, measured: bool = Fals
 
 def kept_apart(cert: Certified, rounds: int = 4) -> tuple[Certified, int]:
     """Certified regions on a surface of fingertip centres cut apart where fingertips centred
-    in two of them could overlap (:func:`icr.positioning.separated_regions`), the aim points
-    measured again on the cut regions, and cut again along the new aim points' lines until a
-    round removes nothing (at most ``rounds``): ``(cert, faces removed)``. Then every two
-    regions that come within a fingertip's diameter are apart along their aim points' line, as
-    :func:`icr.positioning.region_clearance` checks, unless a grasp's face (a region's first,
-    kept) or aim points nearer than a diameter stand in the way. The grasp, its zones and
-    ``Q_r`` are unchanged: any grasp of the cut regions is one of the regions'."""
-    from .positioning import separated_regions
+    in two of them could overlap (:func:`icr.positioning.separated_regions`, along the lines of
+    their aim points): ``(cert, faces removed)``. The aim points stay where their faces stay,
+    their tolerances measured again on the cut regions (:func:`icr.positioning.boundary_distance`),
+    so that the cuts lie along the lines of the aim points the result records, as
+    :func:`icr.positioning.region_clearance` checks; where an aim point's face was cut, the aim
+    points are searched again and the regions cut again (``rounds`` at most). Then every two
+    regions that come within a fingertip's diameter are that far apart, unless a grasp's face
+    (a region's first, kept) or aim points nearer than a diameter stand in the way. The grasp,
+    its zones and ``Q_r`` are unchanged: any grasp of the cut regions is one of the regions'."""
+    from .positioning import boundary_distance, separated_regions
 
     removed = 0
     for _ in range(rounds):
@@ -839,12 +841,33 @@ def kept_apart(cert: Certified, rounds: int = 4) -> tuple[Certified, int]:
         if n == 0:
             break
         removed += n
-        cert = replace(
-            cert,
-            regions=replace(cert.regions, faces=faces),
-            aims=aim_points(cert.surface, faces),
-        )
+        regions = replace(cert.regions, faces=faces)
+        aims = cert.aims
+        fresh = aim_points(cert.surface, faces)
+        if all(int(f) in set(r) for f, r in zip(aims.faces, faces, strict=True)):
+            radii = [
+                boundary_distance(cert.surface, x, r)
+                for x, r in zip(aims.points, faces, strict=True)
+            ]
+            aims = replace(aims, radii=np.array(radii, dtype=float))
+            # aim points searched again on the cut regions, where wider and as clearly apart
+            # along their own lines (on the knight, 4.36 mm fingertips: 0.910 -> 0.929 mm)
+            if fresh.min_radius > aims.min_radius and _apart_beside_seeds(
+                cert.surface, faces, fresh
+            ) >= min(_apart_beside_seeds(cert.surface, faces, aims), 2 * fresh.finger_radius):
+                aims = fresh
+            return replace(cert, regions=regions, aims=aims), removed
+        cert = replace(cert, regions=regions, aims=fresh)
     return cert, removed
+
+
+def _apart_beside_seeds(surface, faces, aims) -> float:
+    """The clearance's lower bound (:func:`icr.positioning.region_clearance`) of the regions
+    without their first faces (the grasp's, never cut), along the lines of ``aims``."""
+    from .positioning import region_clearance
+
+    c = region_clearance(surface, [f[1:] if len(f) > 1 else f for f in faces], aims.points)
+    return np.inf if c is None else c.lower
 
 
 def certify_best(
