@@ -400,6 +400,12 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
     return Clearance((i, j), d, lower)
 
 
+def clearance_beside_seeds(surface, regions, aims=None) -> Clearance | None:
+    """:func:`region_clearance` of the regions without their first faces (the grasp's, which
+    :func:`separated_regions` never cuts; a region of one face keeps it)."""
+    return region_clearance(surface, [f[1:] if len(f) > 1 else f for f in regions], aims)
+
+
 def separated_regions(surface, regions, aim_points_, seeds=()) -> tuple[tuple, int]:
     """Regions cut apart so that fingertips centred anywhere in two of them never overlap:
     ``(regions, faces removed)``.

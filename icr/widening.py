@@ -862,11 +862,11 @@ def kept_apart(cert: Certified, rounds: int = 4) -> tuple[Certified, int]:
 
 
 def _apart_beside_seeds(surface, faces, aims) -> float:
-    """The clearance's lower bound (:func:`icr.positioning.region_clearance`) of the regions
-    without their first faces (the grasp's, never cut), along the lines of ``aims``."""
-    from .positioning import region_clearance
+    """The clearance's lower bound of the regions beside their first faces, along the lines of
+    ``aims`` (:func:`icr.positioning.clearance_beside_seeds`)."""
+    from .positioning import clearance_beside_seeds
 
-    c = region_clearance(surface, [f[1:] if len(f) > 1 else f for f in faces], aims.points)
+    c = clearance_beside_seeds(surface, faces, aims.points)
     return np.inf if c is None else c.lower
 
 

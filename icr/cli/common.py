@@ -212,7 +212,7 @@ def summary(p, wall: float) -> str:
 
 def clearance_lines(p) -> list[str]:
     """Whether fingertips centred in two regions can overlap (surfaces of fingertip centres)."""
-    from ..positioning import region_clearance
+    from ..positioning import clearance_beside_seeds, region_clearance
 
     r = p.surface.finger_radius
     res = p.result
@@ -229,8 +229,7 @@ def clearance_lines(p) -> list[str]:
         ]
     how = "overlap for some placements" if c.upper < 2 * r else "may overlap"
     # the regions' first faces (the grasp's) are never cut: are they what comes too close?
-    rest = [x[1:] if len(x) > 1 else x for x in res.regions]
-    others = region_clearance(p.surface, rest, res.aim_points)
+    others = clearance_beside_seeds(p.surface, res.regions, res.aim_points)
     if others is not None and others.lower >= 2 * r:
         how += " only on the grasp's own faces, which put them that close"
     if (res.tolerance or {}).get("min_m"):  # the tolerance keeps fingertips apart
