@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from .arrays import distinct
+from .arrays import cross, distinct
 from .refinement import unique_edges
 
 FEATURE_TOL = 1e-7
@@ -84,15 +84,27 @@ class ContactSets:
         return (self.touched >= 0).sum(axis=1)
 
 
-def _barycentric(points, triangles):
-    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    e1, e2, q = b - a, c - a, points - a
+def _barycentric_frames(object_mesh):
+    """Per object face: its first corner, its two edge vectors from it and the terms of their
+    Gram matrix, ``(a, e1, e2, d11, d12, d22, det)``, computed once per mesh (the contact sets
+    of every split of faces ask for the features of a million points)."""
+    tri = np.asarray(object_mesh.vertices, dtype=float)[np.asarray(object_mesh.faces)]
+    a = tri[:, 0]
+    e1, e2 = tri[:, 1] - a, tri[:, 2] - a
     d11 = np.einsum("md,md->m", e1, e1)
     d12 = np.einsum("md,md->m", e1, e2)
     d22 = np.einsum("md,md->m", e2, e2)
+    return a, e1, e2, d11, d12, d22, d11 * d22 - d12**2
+
+
+def _barycentric(object_mesh, points, faces):
+    """Barycentric coordinates of each point in its object face, ``(s, 3)``."""
+    a, e1, e2, d11, d12, d22, det = (
+        column[faces] for column in _per_mesh(object_mesh, _barycentric_frames)
+    )
+    q = points - a
     q1 = np.einsum("md,md->m", q, e1)
     q2 = np.einsum("md,md->m", q, e2)
-    det = d11 * d22 - d12**2
     v = (d22 * q1 - d12 * q2) / det
     w = (d11 * q2 - d12 * q1) / det
     return np.stack([1 - v - w, v, w], axis=1)
@@ -341,7 +353,7 @@ def features_of(object_mesh, points, faces) -> np.ndarray:
     tris = np.asarray(object_mesh.faces)
     faces = np.asarray(faces, dtype=np.int64)
     corners = tris[faces]
-    bary = _barycentric(np.asarray(points, float), np.asarray(object_mesh.vertices)[corners])
+    bary = _barycentric(object_mesh, np.asarray(points, float), faces)
     small = bary < FEATURE_TOL
     n_small = small.sum(axis=1)
     out = np.stack([np.full(len(faces), FACE), faces, np.full(len(faces), -1)], axis=1)
@@ -449,12 +461,12 @@ def _edge_extremes(ea, eb, corners, n_a, n_b):
     for lo, hi in ((0, 1), (1, 2), (2, 0)):
         for level in (np.zeros_like(length), length):
             d_lo, d_hi = t[:, lo] - level, t[:, hi] - level
-            cross = d_lo * d_hi < 0
-            w = np.where(cross, d_lo / np.where(cross, d_lo - d_hi, 1.0), 0.0)
+            crosses = d_lo * d_hi < 0
+            w = np.where(crosses, d_lo / np.where(crosses, d_lo - d_hi, 1.0), 0.0)
             points.append(
                 (corners[:, lo] + w[:, None] * (corners[:, hi] - corners[:, lo]))[:, None]
             )
-            inside.append(cross[:, None])
+            inside.append(crosses[:, None])
     points = np.concatenate(points, axis=1)  # (s, 9, 3)
     inside = np.concatenate(inside, axis=1)
     none = ~inside.any(axis=1)  # rounding: keep the corners
@@ -463,7 +475,7 @@ def _edge_extremes(ea, eb, corners, n_a, n_b):
     perp = rel - np.einsum("snd,sd->sn", rel, e)[:, :, None] * e[:, None, :]
     mean = np.where(inside[:, :, None], perp, 0.0).sum(axis=1)
     e1 = mean / np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-300)
-    e2 = np.cross(e, e1)
+    e2 = cross(e, e1)
     angle = np.arctan2(np.einsum("snd,sd->sn", perp, e2), np.einsum("snd,sd->sn", perp, e1))
     lo_angle = np.where(inside, angle, np.inf).min(axis=1)
     hi_angle = np.where(inside, angle, -np.inf).max(axis=1)
@@ -596,5 +608,5 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
         gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
     wrench = np.empty((len(real), 6, 6))
     wrench[:, :, :3] = gen_n
-    wrench[:, :, 3:] = np.cross(gen_p - c, gen_n) / float(torque_length)
+    wrench[:, :, 3:] = cross(gen_p - c, gen_n) / float(torque_length)
     return wrench, real, slots

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .arrays import cross
+
 
 def contact_wrenches(points, normals, reference_point, torque_length) -> np.ndarray:
     """Scaled primitive wrenches of unit normal forces.
@@ -31,5 +33,5 @@ def contact_wrenches(points, normals, reference_point, torque_length) -> np.ndar
     """
     points = np.asarray(points, dtype=float)
     normals = np.broadcast_to(np.asarray(normals, dtype=float), points.shape)
-    torque = np.cross(points - np.asarray(reference_point, dtype=float), normals) / torque_length
+    torque = cross(points - np.asarray(reference_point, dtype=float), normals) / torque_length
     return np.concatenate([normals, torque], axis=-1)
