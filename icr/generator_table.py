@@ -4,8 +4,10 @@ A face's generators span every contact wrench of a fingertip centred on it
 (:func:`icr.fingertip_field.feature_generators`): three or four per feature it touches, and a
 face touches one to a dozen features (two on average on the YCB mug). Padding every face to the
 widest made the table eight times its content (120 MB on the mug's certified surface), and each
-split of faces copied it whole. Here the rows of all faces are one array and each face owns a
-slice of it; splitting faces appends the new faces' rows and re-indexes the slices.
+split of faces copied it whole. Here each face owns a slice of the rows; splitting faces
+re-indexes the slices and adds the new faces' rows as one more block, without copying the old
+ones (concatenating them copied the whole table at each split: 28 copies of 0.4 to 0.7 million
+rows, 1.6 s of the YCB mug's quick tolerance objective).
 """
 
 from __future__ import annotations
@@ -17,21 +19,44 @@ import numpy as np
 
 @dataclass(frozen=True)
 class GeneratorTable:
-    """Wrench generators of ``n`` faces: face ``f`` owns ``rows[start[f] : start[f] + count[f]]``.
+    """Wrench generators of ``n`` faces: face ``f`` owns rows ``start[f] : start[f] + count[f]``
+    of the blocks' rows taken one block after another.
 
     Attributes
     ----------
-    rows : (m, 6) float
+    blocks : tuple of (m_i, 6) float
     start, count : (n,) int
     """
 
-    rows: np.ndarray
+    blocks: tuple
     start: np.ndarray
     count: np.ndarray
 
     def __post_init__(self):
+        if isinstance(self.blocks, np.ndarray):
+            object.__setattr__(self, "blocks", (self.blocks,))
         if len(self.count) and int(self.count.min()) < 1:
             raise ValueError("every face of a generator table needs at least one generator")
+
+    @property
+    def n_rows(self) -> int:
+        """Rows in all blocks (those no face owns any more included)."""
+        return sum(len(b) for b in self.blocks)
+
+    def _rows_at(self, idx) -> np.ndarray:
+        """The rows at the given indices, any shape, ``idx.shape + (6,)``."""
+        if len(self.blocks) == 1:
+            return self.blocks[0][idx]
+        ends = np.cumsum([len(b) for b in self.blocks])
+        which = np.searchsorted(ends, idx, side="right")
+        out = np.empty((*idx.shape, 6))
+        begin = 0
+        for b, block in enumerate(self.blocks):
+            here = which == b
+            if here.any():
+                out[here] = block[idx[here] - begin]
+            begin = int(ends[b])
+        return out
 
     def __len__(self) -> int:
         return len(self.count)
@@ -49,7 +74,7 @@ class GeneratorTable:
         w = int(c.max()) if c.size else 0
         last = np.maximum(c - 1, 0)
         idx = self.start[faces][..., None] + np.minimum(np.arange(w), last[..., None])
-        return self.rows[idx]
+        return self._rows_at(idx)
 
     def gathered(self, faces) -> tuple[np.ndarray, np.ndarray]:
         """The generators of ``faces`` one face after another, unpadded, ``(m, 6)``, and the row
@@ -60,21 +85,21 @@ class GeneratorTable:
         begin = np.zeros(len(c), dtype=np.int64)
         np.cumsum(c[:-1], out=begin[1:])
         idx = np.repeat(self.start[faces] - begin, c) + np.arange(int(c.sum()))
-        return self.rows[idx], begin
+        return self._rows_at(idx), begin
 
     def face(self, f) -> np.ndarray:
         """The generators of one face, ``(count, 6)``."""
-        return self.rows[self.start[f] : self.start[f] + self.count[f]]
+        return self._rows_at(np.arange(self.start[f], self.start[f] + self.count[f]))
 
     def take(self, faces) -> GeneratorTable:
         """The table of the given faces, in that order (rows shared, not copied)."""
         faces = np.asarray(faces, dtype=np.int64)
-        return GeneratorTable(self.rows, self.start[faces], self.count[faces])
+        return GeneratorTable(self.blocks, self.start[faces], self.count[faces])
 
     def replaced(self, faces, other: GeneratorTable) -> GeneratorTable:
         """This table with the given faces' generators replaced by ``other``'s, in order."""
         faces = np.asarray(faces, dtype=np.int64)
         start, count = self.start.copy(), self.count.copy()
-        start[faces] = other.start + len(self.rows)
+        start[faces] = other.start + self.n_rows
         count[faces] = other.count
-        return GeneratorTable(np.concatenate([self.rows, other.rows]), start, count)
+        return GeneratorTable(self.blocks + other.blocks, start, count)

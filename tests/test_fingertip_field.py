@@ -287,3 +287,37 @@ def test_unpadded_generator_rows_are_each_faces_own():
             np.testing.assert_allclose(
                 reach, (padded @ normals.T).min(axis=1), rtol=1e-12, atol=1e-15
             )
+
+
+def test_generator_table_blocks_read_as_one_concatenated_table():
+    """Replacing faces adds a block instead of copying the rows; every read (padded, gathered,
+    one face) must give what a table over the concatenated rows gives, through chains of
+    replacements and takes (the reference indexes one ``np.concatenate`` of the blocks)."""
+    from icr.generator_table import GeneratorTable
+
+    rng = np.random.default_rng(5)
+
+    def random_table(n):
+        count = rng.integers(1, 6, size=n)
+        start = np.concatenate([[0], np.cumsum(count)[:-1]])
+        return GeneratorTable(rng.normal(size=(int(count.sum()), 6)), start, count)
+
+    table = random_table(40)
+    for _ in range(4):  # a chain, as certification splits faces of split surfaces
+        parent = rng.integers(0, len(table), size=len(table) + 10)
+        children = rng.choice(len(parent), size=12, replace=False)
+        table = table.take(parent).replaced(children, random_table(12))
+    assert len(table.blocks) == 5
+    flat = np.concatenate(table.blocks)
+    faces = rng.permutation(len(table))[:30]
+    c = table.count[faces]
+    idx = table.start[faces][:, None] + np.minimum(np.arange(c.max()), c[:, None] - 1)
+    np.testing.assert_array_equal(table.padded(faces), flat[idx])
+    rows, begin = table.gathered(faces)
+    expected = np.concatenate([flat[s : s + n] for s, n in zip(table.start[faces], c, strict=True)])
+    np.testing.assert_array_equal(rows, expected)
+    np.testing.assert_array_equal(begin, np.concatenate([[0], np.cumsum(c)[:-1]]))
+    for f in faces[:5]:
+        np.testing.assert_array_equal(
+            table.face(f), flat[table.start[f] : table.start[f] + table.count[f]]
+        )
