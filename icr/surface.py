@@ -547,9 +547,10 @@ class ContactSurface:
                 generators = self.contact_generators.take(parent).replaced(children, sets.table)
             if self.core_generators is not None:  # a split face's estimate is its whole sets
                 cores = self.core_generators.take(parent).replaced(children, sets.table)
-            width = max(self.touched.shape[1], sets.touched.shape[1])
-            touched = np.full((len(tris), width), -1, dtype=np.int64)
-            touched[:, : self.touched.shape[1]] = self.touched[parent]
+            touched = self.touched[parent]  # a copy, widened only if a child touches more
+            extra = sets.touched.shape[1] - touched.shape[1]
+            if extra > 0:
+                touched = np.pad(touched, ((0, 0), (0, extra)), constant_values=-1)
             touched[children] = -1
             touched[children, : sets.touched.shape[1]] = sets.touched
             wrenches = self.wrenches[parent].copy()
