@@ -946,7 +946,9 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
     Raises
     ------
     ResultFileError
-        A file is missing or is not the one the result was made with (face count, sha256).
+        A file is missing or is not the one the result was made with (face count, sha256), or
+        the result's fields disagree with it or with each other
+        (:func:`icr.result_audit.check_consistency`).
     """
     from .errors import ResultFileError
 
@@ -973,7 +975,7 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         raise ResultFileError(f"the mesh {source} differs from the one of the result (sha256)")
     info = result.surface
     if not info:
-        return base
+        return _consistent(result, base, result_path)
     if not info.get("path"):
         raise ResultFileError("the result's analysed surface was never written (save the result)")
     folder = Path(result_path).parent if result_path is not None else Path(".")
@@ -988,6 +990,12 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         solid = _checked_file(folder / info["object_path"], info.get("object_sha256"), "object")
         base = _from_file(base, solid, kind="refined", base=base)
     analysed = _checked_file(obj, None, "analysed surface")
+    for i, region in enumerate(result.regions):
+        if region and not 0 <= min(region) <= max(region) < len(analysed.faces):
+            raise ResultFileError(
+                f"region {i} of the result names faces outside its analysed surface's "
+                f"{len(analysed.faces)}; the file does not match its own data (edited?)"
+            )
     touched = None
     if info.get("kind") == "fingertip" and result.contact_patches is not None:
         # what each region face touches is not in the files; its region's patch holds it
@@ -1006,7 +1014,7 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
             np.asarray(base.mesh.faces, dtype=np.int64),
         )
         source = np.asarray(source, dtype=np.int64)
-    return _from_file(
+    surface = _from_file(
         base,
         analysed,
         kind=kind,
@@ -1015,6 +1023,15 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         touched=touched,
         source_faces=source,
     )
+    return _consistent(result, surface, result_path)
+
+
+def _consistent(result, surface, result_path):
+    """The surface, once the result's fields are checked against it and each other."""
+    from .result_audit import check_consistency
+
+    check_consistency(result, surface, result_path if result_path is not None else "the result")
+    return surface
 
 
 def _checked_file(path: Path, sha: str | None, what: str) -> trimesh.Trimesh:

@@ -1,7 +1,7 @@
 """The ``icr`` command line: parse, call the library, print, write files; no algorithm here.
 
-One module per command. ``regions`` is the core's and never imports ``sim``; ``validate``,
-``run``, ``study`` and ``batch`` are physics commands (:mod:`.physics_options`).
+One module per command. ``regions`` and ``check`` are the core's and never import ``sim``;
+``validate``, ``run``, ``study`` and ``batch`` are physics commands (:mod:`.physics_options`).
 """
 
 from __future__ import annotations
@@ -10,7 +10,14 @@ import argparse
 import sys
 
 from ..errors import IcrError
-from . import batch_command, regions_command, run_command, study_command, validate_command
+from . import (
+    batch_command,
+    check_command,
+    regions_command,
+    run_command,
+    study_command,
+    validate_command,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,7 +25,15 @@ def build_parser() -> argparse.ArgumentParser:
         prog="icr", description="Independent contact regions for frictionless grasps."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for command in (regions_command, validate_command, run_command, study_command, batch_command):
+    commands = (
+        regions_command,
+        check_command,
+        validate_command,
+        run_command,
+        study_command,
+        batch_command,
+    )
+    for command in commands:
         command.add_parser(sub)
     return parser
 

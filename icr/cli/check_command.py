@@ -1,0 +1,55 @@
+"""``icr check``: a result checked from its own files, without physics (never imports ``sim``)."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from .common import mm, positive_int
+
+
+def add_parser(sub):
+    c = sub.add_parser(
+        "check",
+        help="check a result against its files: fields, aim points, sampled grasps",
+        description="Read a result and its files back (checked by hash), check that its fields "
+        "agree with each other and with the analysed surface, re-measure the tolerance about "
+        "the aim points, and rebuild the quality of grasps sampled from the regions "
+        "(qhull; fingertips touch their nearest object points). Exit 1 if a sampled grasp "
+        "falls below Q_r (2 if the files do not match).",
+    )
+    c.add_argument("result", help="an icr-result/2 file")
+    c.add_argument("--samples", type=positive_int, default=500, help="grasps sampled (default 500)")
+    c.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    c.add_argument("--mesh", help="the object's mesh, if not at the path the result names")
+    c.set_defaults(func=run)
+
+
+def run(args) -> int:
+    from ..result_audit import audit
+
+    t0 = time.perf_counter()
+    report = audit(args.result, samples=args.samples, seed=args.seed, mesh=args.mesh)
+    print(
+        "fields      consistent with the analysed surface; grasp quality "
+        f"{report.grasp_quality:.6g} rebuilt from its faces"
+    )
+    if report.tolerance_m is not None:
+        print(
+            f"tolerance   re-measured about the aim points: each finger stays in its region "
+            f"within {mm(report.tolerance_m)} mm"
+        )
+    verdict = "holds" if report.holds else "FAILS"
+    print(
+        f"guarantee   {verdict}: lowest quality {report.lowest:.6g} among {report.samples} "
+        f"sampled grasps, Q_r = {report.min_quality:.6g} ({time.perf_counter() - t0:.1f} s)"
+    )
+    if not report.holds:
+        print(
+            f"icr: error: a grasp from the regions of {args.result} has quality "
+            f"{report.lowest:.6g}, below the claimed Q_r = {report.min_quality:.6g}: do not "
+            "trust this result",
+            file=sys.stderr,
+        )
+        return 1
+    return 0

@@ -1,0 +1,253 @@
+"""Checking a result file against its own files: ``icr check`` and the checks before physics.
+
+A result claims that any grasp taking one contact from each region has quality at least
+``min_quality`` and that each finger may miss its aim point by its tolerance radius. These
+claims, and the fields they rest on, are checked here from the result's files alone: the mesh,
+the analysed surface and the object as analysed, read back and checked by hash
+(:func:`icr.load_analysed_surface`).
+
+- :func:`check_consistency` (cheap, run before every validation): face indices in range,
+  region ``i`` starting with ``grasp.faces[i]``, ``min_quality = alpha * Q``, the grasp's
+  quality rebuilt from its faces, the aim points on their regions, no tolerance radius beyond
+  the exact distance to its region's boundary, the fingertip radius that of the surface.
+- :func:`audit`: that, and grasps sampled from the regions (region face corners and random
+  points of them), each contact's wrench rebuilt the way the README states the guarantee
+  (point contacts: the face's normal; fingertips: the nearest object point, libigl), each
+  grasp's quality from qhull's hull. It samples, so it can find a false claim but cannot prove
+  a true one.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from .errors import ResultFileError
+
+RELATIVE = 1e-6
+"""Relative agreement asked of rebuilt qualities (qhull against the library's own hull code,
+and the centroid contacts found again: rounding is about 1e-12)."""
+
+RADIUS_SPREAD = 0.25
+"""How far from the fingertip radius a region vertex of a surface of centres may lie, as a
+fraction of it. Vertices of the built surface lie at the radius exactly (most of a region's:
+their median must be within 1 %); vertices added by splitting faces lie on the flat faces, off
+the curved surface by their sagitta, inside it where the surface is convex and outside where it
+is concave (up to 8 % on the knight's 4 mm fingertips, tolerance objective). A fingertip
+centred there and closed along its normal touches the same nearest point with the same
+wrench, so the guarantee is unchanged."""
+
+
+@dataclass(frozen=True)
+class AuditReport:
+    """What :func:`audit` checked and found.
+
+    Attributes
+    ----------
+    grasp_quality : float
+        The grasp's quality rebuilt from its faces' centroid contacts.
+    tolerance_m : float or None
+        The smallest tolerance radius re-measured about the aim points.
+    samples : int
+        Grasps sampled from the regions.
+    lowest : float
+        The lowest quality among them.
+    min_quality : float
+        ``Q_r``, the claim.
+    """
+
+    grasp_quality: float
+    tolerance_m: float | None
+    samples: int
+    lowest: float
+    min_quality: float
+
+    @property
+    def holds(self) -> bool:
+        return self.lowest >= self.min_quality * (1 - RELATIVE) - 1e-12
+
+
+def _quality(wrenches) -> float:
+    """Radius of the largest ball about the origin inside the hull of the wrenches (negative
+    outside), by qhull; 0 for a flat hull."""
+    try:
+        hull = ConvexHull(np.asarray(wrenches, dtype=float))
+    except QhullError:
+        return 0.0
+    return float(-hull.equations[:, -1].max())
+
+
+class _Wrenches:
+    """Contact wrenches at points of the analysed surface, as the README states them."""
+
+    def __init__(self, surface):
+        self.surface = surface
+        self.c = np.asarray(surface.reference_point, dtype=float)
+        self.lam = float(surface.torque_length)
+        self.tips = surface.kind == "fingertip"
+        if self.tips:
+            import igl
+
+            obj = surface.base.mesh
+            self.tree = igl.AABB()
+            self.v = np.asarray(obj.vertices, dtype=float)
+            self.f = np.asarray(obj.faces, dtype=np.int64)
+            self.tree.init(self.v, self.f)
+
+    def distances(self, points) -> np.ndarray:
+        sq, _, _ = self.tree.squared_distance(self.v, self.f, np.asarray(points, dtype=float))
+        return np.sqrt(sq)
+
+    def __call__(self, points, faces) -> np.ndarray:
+        points = np.asarray(points, dtype=float)
+        if self.tips:  # the fingertip touches the object at its nearest point
+            _, _, near = self.tree.squared_distance(self.v, self.f, points)
+            n = near - points
+            n /= np.linalg.norm(n, axis=1, keepdims=True)
+        else:
+            n = self.surface.normals[np.asarray(faces, dtype=np.int64)]
+        return np.hstack([n, np.cross(points - self.c, n) / self.lam])
+
+
+def _fail(path, what: str):
+    raise ResultFileError(f"{path}: {what}; the file does not match its own data (edited?)")
+
+
+def check_consistency(result, surface, path="the result") -> tuple[float, float | None]:
+    """Raise :class:`ResultFileError` where the result's fields disagree with each other or
+    with its analysed surface; returns the grasp's quality rebuilt from its faces and the
+    smallest tolerance radius re-measured about the aim points (None without aim points)."""
+    n = surface.n_faces
+    grasp = tuple(result.grasp.faces)
+    if not (len(grasp) == len(result.regions) == result.n_fingers):
+        _fail(
+            path,
+            f"{len(grasp)} grasp faces, {len(result.regions)} regions, "
+            f"n_fingers {result.n_fingers}",
+        )
+    for i, region in enumerate(result.regions):
+        r = np.asarray(region, dtype=np.int64)
+        if r.size == 0 or r.min() < 0 or r.max() >= n:
+            _fail(path, f"region {i} names faces outside the analysed surface's {n}")
+        if int(r[0]) != grasp[i]:
+            _fail(path, f"region {i} does not start with the grasp's face {grasp[i]}")
+        if len(np.unique(r)) != len(r):
+            _fail(path, f"region {i} lists a face twice")
+    if not (0 < result.alpha <= 1):
+        _fail(path, f"alpha {result.alpha!r} is outside (0, 1]")
+    q = result.quality
+    if not math.isclose(result.min_quality, result.alpha * q, rel_tol=1e-9, abs_tol=1e-15):
+        _fail(path, f"min_quality {result.min_quality!r} is not alpha * Q = {result.alpha * q!r}")
+    wrench = _Wrenches(surface)
+    faces = np.asarray(grasp, dtype=np.int64)
+    rebuilt = _quality(wrench(surface.points[faces], faces))
+    if not math.isclose(rebuilt, result.grasp.quality, rel_tol=RELATIVE, abs_tol=1e-12):
+        _fail(
+            path,
+            f"the grasp's quality is {rebuilt:.6g} at its faces, "
+            f"the file says {result.grasp.quality!r}",
+        )
+    if wrench.tips:
+        r = float(surface.finger_radius)
+        verts = np.unique(np.asarray(surface.mesh.faces)[np.concatenate(result.regions)])
+        d = wrench.distances(np.asarray(surface.mesh.vertices)[verts])
+        if abs(np.median(d) / r - 1) > 0.01 or np.abs(d / r - 1).max() > RADIUS_SPREAD:
+            _fail(
+                path,
+                f"the regions lie {d.min() * 1e3:.3g} to {d.max() * 1e3:.3g} mm (median "
+                f"{np.median(d) * 1e3:.3g}) from the object, not at the fingertip radius "
+                f"{r * 1e3:.3g} mm",
+            )
+    return rebuilt, _check_aims(result, surface, path)
+
+
+def _check_aims(result, surface, path) -> float | None:
+    """The aim points lie on their regions and no radius exceeds the exact distance to the
+    region's boundary; returns the smallest re-measured radius."""
+    import trimesh
+
+    from .positioning import boundary_distance
+
+    tol = result.tolerance
+    if result.aim_points is None or tol is None:
+        return None
+    radii = tol.get("radii_m") or []
+    if len(result.aim_points) != len(result.regions) or len(radii) != len(result.regions):
+        _fail(path, "the aim points or their radii are not one per region")
+    tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
+    size = float(np.linalg.norm(np.ptp(np.asarray(surface.mesh.vertices), axis=0)))
+    measured = []
+    for i, (aim, region, rad) in enumerate(
+        zip(result.aim_points, result.regions, radii, strict=True)
+    ):
+        aim = np.asarray(aim, dtype=float)
+        t = tri[np.asarray(region, dtype=np.int64)]
+        near = trimesh.triangles.closest_point(t, np.tile(aim, (len(t), 1)))
+        if np.linalg.norm(near - aim, axis=1).min() > 1e-9 * size:
+            _fail(path, f"aim point {i} is not on its region's faces")
+        exact = boundary_distance(surface, aim, region)
+        measured.append(exact)
+        if rad is not None and rad > exact * (1 + 1e-9) + 1e-12:
+            _fail(
+                path,
+                f"finger {i} is said to miss by up to {rad * 1e3:.4g} mm, but its "
+                f"region's boundary is {exact * 1e3:.4g} mm from its aim point",
+            )
+        if rad is not None and rad < 0:
+            _fail(path, f"finger {i}'s tolerance radius is negative")
+    finite = [r for r in radii if r is not None]
+    low = tol.get("min_m")
+    if finite and low is not None and not math.isclose(low, min(finite), rel_tol=1e-12):
+        _fail(path, f"tolerance min_m {low!r} is not the smallest radius {min(finite)!r}")
+    return min(measured) if measured else None
+
+
+def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
+    """Check a result file from its files: :func:`check_consistency`, the summary, and
+    ``samples`` grasps from the regions (a third at face corners, the rest at random points of
+    the faces; centroids only with centroid coverage).
+
+    Raises
+    ------
+    ResultFileError
+        The files are missing, do not match, or disagree with each other.
+    """
+    from .result import load_result
+    from .surface import load_analysed_surface
+
+    path = Path(path)
+    result = load_result(path)
+    surface = load_analysed_surface(result, path, mesh=mesh)
+    rebuilt, tolerance = check_consistency(result, surface, path)
+    summary = json.loads(path.read_text()).get("summary") or {}
+    if summary.get("n_grasps") not in (None, result.n_grasps):
+        _fail(
+            path, f"summary.n_grasps is {summary['n_grasps']!r}, the regions give {result.n_grasps}"
+        )
+    wrench = _Wrenches(surface)
+    tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
+    rng = np.random.default_rng(seed)
+    regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
+    lowest = math.inf
+    for k in range(int(samples)):
+        faces = np.array([rng.choice(r) for r in regions])
+        if result.coverage != "face":
+            points = surface.points[faces]
+        elif k % 3 == 0:
+            points = tri[faces, rng.integers(0, 3, size=len(faces))]
+        else:
+            bary = rng.dirichlet(np.ones(3), size=len(faces))
+            points = np.einsum("fk,fkd->fd", bary, tri[faces])
+        lowest = min(lowest, _quality(wrench(points, faces)))
+    return AuditReport(
+        grasp_quality=rebuilt,
+        tolerance_m=tolerance,
+        samples=int(samples),
+        lowest=lowest if samples else math.nan,
+        min_quality=result.min_quality,
+    )
