@@ -334,6 +334,18 @@ def test_validate_reads_a_fingertip_result_from_its_files(tmp_path, capsys):
     s = json.loads(out.read_text())["summary"]
     assert s["icr"]["placed"] == 2 and s["control"]["sampled"] == 3
     assert s["control"]["held_all_directions"] == 0
+    # icr check reads the same files back without physics
+    code, stdout, err = _run(["check", result, "--samples", "50"], capsys)
+    assert code == 0, err
+    assert "guarantee   holds" in stdout and "re-measured about the aim points" in stdout
+    # an edited claim is refused in one line, by check and by validate, before any physics
+    d = json.loads(result.read_text())
+    d["min_quality"] *= 2
+    result.write_text(json.dumps(d))
+    for command in (["check", result], ["validate", result, "--samples", "1", "--workers", "1"]):
+        code, _, err = _run(command, capsys)
+        assert code == 2 and err.startswith("icr: error: ") and "min_quality" in err
+        assert len(err.strip().splitlines()) == 1
 
 
 def test_the_tolerance_line_says_when_the_fingertips_clearance_bounds_it():

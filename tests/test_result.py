@@ -218,3 +218,66 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
             w.append(np.concatenate([n, np.cross(x - c, n) / lam]))
         worst = min(worst, -ConvexHull(np.array(w)).equations[:, -1].max())
     assert worst >= d["min_quality"] - 1e-12, (worst, d["min_quality"])
+
+
+def _edited(path, tmp_path, name, edit):
+    """A copy of a result file (and the files beside it) with one field edited."""
+    import shutil
+
+    d = json.loads(path.read_text())
+    edit(d)
+    for side in path.parent.glob(path.stem + ".*.obj"):
+        target = tmp_path / side.name.replace(path.stem, name, 1)
+        if not target.exists():
+            shutil.copy(side, target)
+    for key in ("path", "object_path"):
+        if d["surface"].get(key):
+            d["surface"][key] = d["surface"][key].replace(path.stem, name, 1)
+    out = tmp_path / f"{name}.json"
+    out.write_text(json.dumps(d))
+    return out
+
+
+def test_audit_accepts_a_result_and_refuses_edited_copies(tmp_path):
+    """``icr check``'s audit holds on a fingertip result as written (its sampled grasps keep
+    Q_r, its tolerance re-measured equals the file's), and every kind of edit a reader could
+    make to the claims is refused with a ResultFileError naming it, by the audit and by reading
+    the surface back (what ``icr validate`` does before any physics)."""
+    from icr.errors import ResultFileError
+    from icr.result_audit import audit
+
+    result = icr.compute_icr(
+        MODELS / "box.obj", alpha=0.5, seed=0, coverage="face", finger_radius=0.008
+    )
+    path = result.save(tmp_path / "box.json")
+    report = audit(path, samples=150)
+    assert report.holds and report.lowest >= result.min_quality
+    assert report.tolerance_m == pytest.approx(result.tolerance["min_m"], rel=1e-12)
+    assert report.grasp_quality == pytest.approx(result.grasp.quality, rel=1e-9)
+
+    def scale(key, k):
+        return lambda d: d.__setitem__(key, d[key] * k)
+
+    def radius(d):
+        d["tolerance"]["radii_m"][2] = d["tolerance"]["radii_m"][2] * 4 + 0.004
+        d["tolerance"]["min_m"] = min(d["tolerance"]["radii_m"])
+
+    edits = {
+        "min_quality": (scale("min_quality", 3), "min_quality"),
+        "alpha": (scale("alpha", 1.5), "alpha"),
+        "aim": (lambda d: d["aim_points"].__setitem__(0, [0.1, 0.1, 0.1]), "aim point 0"),
+        "radius": (radius, "finger 2"),
+        "minimum": (lambda d: d["tolerance"].__setitem__("min_m", 0.05), "min_m"),
+        "index": (lambda d: d["regions"][1].append(10**7), "outside"),
+        "grasp": (lambda d: d["grasp"]["faces"].__setitem__(0, d["regions"][1][0]), "region 0"),
+        "quality": (lambda d: d["grasp"].__setitem__("quality", 0.5), "grasp's quality"),
+        "tip": (lambda d: d["surface"].__setitem__("finger_radius_m", 0.016), "fingertip radius"),
+        "summary": (lambda d: d["summary"].__setitem__("n_grasps", 10**40), "n_grasps"),
+    }
+    for name, (edit, says) in edits.items():
+        bad = _edited(path, tmp_path, name, edit)
+        with pytest.raises(ResultFileError, match=says):
+            audit(bad, samples=5)
+        if name != "summary":  # the summary is derived; reading the surface ignores it
+            with pytest.raises(ResultFileError, match=says):
+                icr.load_analysed_surface(icr.load_result(bad), bad)
