@@ -46,6 +46,12 @@ class MeshWarning(UserWarning):
     """The mesh is usable but some answers are estimates (not watertight, winding repaired)."""
 
 
+def _bound(x) -> str:
+    """A range's end as printed: floats to 6 significant digits (0.157639, not
+    0.15763882770434445)."""
+    return f"{x:.6g}" if isinstance(x, float) else f"{x}"
+
+
 def check_range(name: str, value, *, low=None, high=None, low_open=False, high_open=False):
     """Raise :class:`ParameterError` unless ``low <= value <= high`` (open ends where asked).
 
@@ -60,8 +66,8 @@ def check_range(name: str, value, *, low=None, high=None, low_open=False, high_o
     except TypeError:
         ok = False
     if not ok:
-        lo = "-inf" if low is None else f"{low}"
-        hi = "inf" if high is None else f"{high}"
+        lo = "-inf" if low is None else _bound(low)
+        hi = "inf" if high is None else _bound(high)
         left = "(" if low_open or low is None else "["
         right = ")" if high_open or high is None else "]"
         raise ParameterError(f"{name} must be in {left}{lo}, {hi}{right}; got {value!r}")

@@ -56,6 +56,10 @@ def check_n_fingers(n_fingers, n_candidates: int) -> int:
     if n_candidates < n_fingers:
         raise ParameterError(
             f"the mesh has {n_candidates} usable faces, fewer than n_fingers={n_fingers}; "
-            "give a finer mesh or fewer fingers"
+            + (
+                "give a finer mesh or fewer fingers (at least 7)"
+                if n_fingers > 7
+                else "give a finer mesh, or use face coverage (--coverage face), which refines it"
+            )
         )
     return int(n_fingers)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import ParameterError
 from .grasp import as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .optimize import OptimizationResult, optimize_grasp
@@ -63,6 +64,12 @@ def _finite(x):
     return float(x) if np.isfinite(x) else None
 
 
+MAX_RADIUS_FRACTION = 0.25
+"""The largest fingertip radius accepted, as a fraction of the object's diagonal: 150 mm
+fingertips on the 315 mm box (or 30 mm ones on the 73 mm knight) left regions of no tolerance
+whose aim points' fingertips overlapped."""
+
+
 def prepare_surface(
     surface: ContactSurface,
     *,
@@ -79,6 +86,13 @@ def prepare_surface(
     from .errors import check_range
 
     check_range("finger_radius", finger_radius, low=0)
+    diagonal = float(np.linalg.norm(surface.mesh.extents))
+    if finger_radius > MAX_RADIUS_FRACTION * diagonal:
+        raise ParameterError(
+            f"finger_radius {finger_radius * 1e3:.4g} mm is too large for this object (its "
+            f"diagonal is {diagonal * 1e3:.4g} mm): at most a quarter of it, "
+            f"{MAX_RADIUS_FRACTION * diagonal * 1e3:.4g} mm, is accepted; give a smaller radius"
+        )
     if (coverage == "face" or finger_radius > 0) and max_edge is not None:
         if max_edge == "auto":
             max_edge = AUTO_EDGE_FRACTION * float(np.linalg.norm(surface.mesh.extents))
@@ -132,8 +146,12 @@ def run_pipeline(
             "stated when every point of every region face is guaranteed"
         )
     if objective == "tolerance" and n_fingers != 7:
+        from .grasp import check_n_fingers
+
+        check_n_fingers(n_fingers, n_fingers)  # an integer >= 7 first, with its own message
         raise ParameterError(
-            f"objective='tolerance' is for seven fingers; got n_fingers={n_fingers}"
+            f"objective='tolerance' is for seven fingers; got n_fingers={n_fingers}: use 7 "
+            "fingers, or objective='quality' (--objective quality) for more"
         )
     check_range("n_starts", n_starts, low=0, high=1000)
     from .widening import check_effort
@@ -253,7 +271,8 @@ def run_pipeline(
         }
     result = IcrResult(
         mesh={
-            "path": surface.path,
+            # absolute: a result is read from wherever it is run, not where it was made
+            "path": None if surface.path is None else str(Path(surface.path).resolve()),
             "n_faces": len(surface.input_mesh.faces),
             "sha256": surface.sha256,
             "units": surface.units,

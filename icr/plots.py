@@ -107,8 +107,17 @@ def plot_convergence(result: IcrResult, path):
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.8))
     a1.plot(range(len(dist)), dist, "o-", ms=3)
     a1.set(xlabel="iteration", ylabel="|PO|", title="Algorithm 1: centroid distance to origin")
-    a2.plot(range(len(qual)), qual, "o-", ms=3, color="tab:green")
-    a2.set(xlabel="iteration", ylabel="Q", title=f"Algorithm 2 ({result.method}): quality")
+    a2.plot(range(len(qual)), qual, "o-", ms=3, color="tab:green", label="quality at centroids")
+    title = f"Algorithm 2 ({result.method}): quality"
+    face = result.history.get("face_quality")
+    if face:  # face coverage: then the quality guaranteed all over the seven faces
+        start = max(len(qual) - 1, 0)
+        a2.plot(
+            range(start, start + len(face)), face, "s-", ms=3, color="tab:purple",
+            label="face quality (what Q_r is a fraction of)",
+        )  # fmt: skip
+        title += ", then face quality"
+    a2.set(xlabel="iteration", ylabel="Q", title=title)
     a2.axhline(
         result.min_quality, color="tab:red", ls="--", lw=1, label=f"Q_r = {result.min_quality:.4g}"
     )

@@ -137,7 +137,7 @@ class IcrResult:
         """The optimal grasp's quality over that of the first force-closure grasp (both at the
         face centroids)."""
         q0 = self.initial_grasp.quality
-        return self.grasp.quality / q0 if q0 > 0 else math.inf
+        return (self.optimal_grasp or self.grasp).quality / q0 if q0 > 0 else math.inf
 
     @property
     def region_sizes(self) -> tuple[int, ...]:
@@ -242,6 +242,8 @@ def load_result(path) -> IcrResult:
         Missing file, not JSON, another schema, or a missing field.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ResultFileError(f"{path} is a folder; give the result's .json file in it")
     if not path.is_file():
         raise ResultFileError(f"result file not found: {path}")
     try:

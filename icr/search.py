@@ -62,7 +62,8 @@ def check_admits_force_closure(surface: ContactSurface, tolerances: Tolerances) 
             "the object admits no frictionless force-closure grasp: no contact wrench reaches "
             f"beyond {report.quality_bound:.1e} along "
             f"[{describe_direction(report.bound_direction)}]"
-            " (a sphere or a body of revolution cannot be held by frictionless fingers)"
+            " (a sphere or a body of revolution cannot be held by frictionless fingers, nor can"
+            " an open surface whose normals all face one side)"
         )
 
 

@@ -661,7 +661,10 @@ def _read_mesh(path: Path) -> trimesh.Trimesh:
             f"mesh file not found: {path} (give the path of an OBJ, STL, PLY, ... file)"
         )
     if not path.is_file():
-        raise MeshError(f"mesh path is not a file: {path}")
+        raise MeshError(
+            f"mesh path is not a file: {path} (a folder?); give a mesh file such as NAME.obj "
+            "(icr batch takes a folder of meshes)"
+        )
     try:
         raw = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
@@ -800,6 +803,14 @@ def load_surface(
     check_plausible_size(mesh, where, units or "m")
 
     scale = float(np.linalg.norm(mesh.extents))
+    # a sheet (every vertex in one plane) holds no volume, watertight or not: no mass, and
+    # fingers on both sides of it would be holding a surface, not a solid
+    centred = np.asarray(mesh.vertices, dtype=float) - np.asarray(mesh.vertices).mean(axis=0)
+    if np.linalg.svd(centred, compute_uv=False)[-1] <= 1e-9 * scale * np.sqrt(len(centred)):
+        raise MeshError(
+            f"{where} is flat: all its vertices lie in one plane, so it encloses no volume; "
+            "give a solid object (a closed mesh with thickness)"
+        )
     normals = -np.asarray(mesh.face_normals, dtype=float)
     watertight = bool(mesh.is_watertight)
     if watertight and not mesh.is_winding_consistent:
@@ -957,6 +968,14 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
     source = mesh if mesh is not None else result.mesh.get("path")
     if source is None:
         raise ResultFileError("the result names no mesh file; pass the mesh explicitly")
+    if mesh is None and not Path(source).is_file():
+        beside = Path(result_path).parent / source if result_path is not None else None
+        if beside is not None and beside.is_file():  # a relative path, from the result's folder
+            source = beside
+        else:
+            raise ResultFileError(
+                f"the mesh {source} named by the result is not found; pass its path (--mesh)"
+            )
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         base = load_surface(

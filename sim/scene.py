@@ -125,6 +125,11 @@ def resolve_config(config: SimConfig, surface, min_quality: float | None = None)
     """``config`` with the finger radius, finger mass and hold time that depend on the object
     (and on the result's ``Q_r``) filled in."""
     mass, _, inertia = _mass_properties(surface.mesh, config.density)
+    if not (np.isfinite(mass) and mass > 0 and np.isfinite(inertia).all()):
+        raise SceneError(
+            f"the object has no usable mass ({mass!r} kg at density {config.density!r}): its "
+            "mesh (or its convex hull, when open) encloses no volume; give a solid object"
+        )
     return config.resolved(
         surface.torque_length, mass, min_quality, float(np.linalg.eigvalsh(inertia).max())
     )

@@ -47,6 +47,45 @@ def png(path):
     return p
 
 
+def writable(path, option: str) -> Path:
+    """An output path, checked before any work: not a folder, in a folder that can be written
+    (made if missing)."""
+    p = Path(path)
+    if p.is_dir():
+        raise IcrError(f"{option} {path} is a folder; give a file name in it")
+    probe = p.with_name(p.name + ".probe.tmp")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise IcrError(
+            f"cannot write {option} {path} ({exc.strerror or exc}); give a writable folder"
+        ) from None
+    return p
+
+
+def out_folder(path) -> Path:
+    """A report folder, made before any work; refused if it is a file or cannot be made."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise IcrError(f"--out-dir {path} is a file; give a folder name")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise IcrError(f"cannot make --out-dir {path} ({exc.strerror or exc})") from None
+    return p
+
+
+def json_out(path) -> Path:
+    """The result path of an --out option, checked before any work: a writable .json file (its
+    side files are named from its stem)."""
+    p = writable(path, "--out")
+    if p.suffix.lower() != ".json":
+        raise IcrError(f"--out must name a .json file (its side files take its stem); got {path}")
+    return p
+
+
 def mm(x) -> str:
     return "unbounded" if x is None else f"{x * 1e3:.3g}"
 
@@ -169,9 +208,14 @@ def _surface_line(s) -> str:
     return f"surface     the mesh's own {s.n_faces} faces"
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
+
+
 def summary(p, wall: float) -> str:
     """What the analysis found, phase by phase, as the commands print it."""
     r, s = p.result, p.surface
+    optimal = r.optimal_grasp or r.grasp  # Algorithm 2's (the tolerance objective's start)
     t = r.timings_s
     sizes = " ".join(str(n) for n in r.region_sizes)
     units = "" if s.units == "m" else f", read in {s.units}"
@@ -181,12 +225,13 @@ def summary(p, wall: float) -> str:
         f" ({'watertight' if s.watertight else 'NOT watertight'}{units}{body}),"
         f" torque length {s.torque_length:.4g} m",
         _surface_line(s),
-        f"phase 1     force-closure search: {r.iterations['fc_search']} iterations, "
+        f"phase 1     force-closure search: {_count(r.iterations['fc_search'], 'iteration')}, "
         f"{t['fc_search'] * 1e3:.1f} ms, Q = {r.initial_grasp.quality:.4g}",
-        f"phase 2     optimisation ({r.method}): {r.iterations['optimization']} iterations, "
-        f"{t['optimization'] * 1e3:.1f} ms, Q = {r.grasp.quality:.4g} "
+        f"phase 2     optimisation ({r.method}): "
+        f"{_count(r.iterations['optimization'], 'iteration')}, "
+        f"{t['optimization'] * 1e3:.1f} ms, Q = {optimal.quality:.4g} "
         f"(improvement x{r.improvement_factor:.1f})"
-        + (f", face quality {r.grasp.face_quality:.4g}" if r.coverage == "face" else ""),
+        + (f", face quality {optimal.face_quality:.4g}" if r.coverage == "face" else ""),
         f"phase 3     regions ({r.coverage}, alpha = {r.alpha:g}): "
         f"{t['regions'] * 1e3:.1f} ms, Q_r = {r.min_quality:.4g}",
         *(
@@ -205,7 +250,8 @@ def summary(p, wall: float) -> str:
         f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
         tolerance_line(r),
         *clearance_lines(p),
-        f"total       {sum(t.values()) * 1e3:.1f} ms in the three phases, {wall:.2f} s wall",
+        f"total       {sum(t.values()) * 1e3:.1f} ms computing ({' + '.join(t)}), "
+        f"{wall:.2f} s wall with loading and the analysed surface",
     ]
     return "\n".join(lines)
 

@@ -6,9 +6,11 @@ import sys
 import time
 from pathlib import Path
 
+from ..errors import IcrError
 from .common import (
     add_core_options,
     histogram,
+    json_out,
     load,
     mesh_arg,
     mm,
@@ -31,8 +33,9 @@ def add_parser(sub):
     r.add_argument(
         "--coverage",
         choices=("centroid", "face"),
-        default="centroid",
-        help="guarantee face centroids (paper) or whole faces",
+        default=None,
+        help="guarantee face centroids (paper) or whole faces (default: face with "
+        "--finger-radius or --objective tolerance, else centroid)",
     )
     r.add_argument(
         "--method",
@@ -103,9 +106,21 @@ def run(args) -> int:
 
     args.plot = png(args.plot)
     mesh = mesh_arg(args)
+    coverage = args.coverage or (
+        "face" if args.finger_radius or args.objective == "tolerance" else "centroid"
+    )
+    if args.tradeoff:
+        if coverage != "face":
+            raise IcrError(
+                "--tradeoff needs --coverage face: with centroid coverage only face centroids "
+                "are guaranteed, so no positioning tolerance is stated"
+            )
+        for a in args.tradeoff_alphas:
+            if not 0 < a <= 1:
+                raise IcrError(f"--tradeoff-alphas must each be in (0, 1]; got {a!r}")
+    out = json_out(args.out or f"{mesh.stem}-icr.json")
     t0 = time.perf_counter()
     surface = load(mesh, args, torque_length=args.torque_length)
-    coverage = "face" if args.finger_radius or args.objective == "tolerance" else args.coverage
     p = analyse(
         surface,
         finger_radius=args.finger_radius or 0.0,
@@ -122,7 +137,6 @@ def run(args) -> int:
     print(summary(p, wall))
     for w in p.result.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    out = Path(args.out) if args.out else Path(f"{mesh.stem}-icr.json")
     p.save(out)
     extra = f" and {out.stem}.surface.obj" if p.surface.kind != "mesh" else ""
     print(f"wrote       {out}{extra}")

@@ -6,7 +6,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .common import add_core_options, histogram, load, mesh_arg, nonneg_int, positive_float
+from ..errors import IcrError
+from .common import (
+    add_core_options,
+    histogram,
+    load,
+    mesh_arg,
+    nonneg_int,
+    out_folder,
+    positive_float,
+)
 from .physics_options import add_sim_options, sim_config
 
 
@@ -97,9 +106,12 @@ def run(args) -> int:
     from ..plots import plot_convergence, plot_regions
 
     mesh = mesh_arg(args)
-    folder = Path(args.out_dir) if args.out_dir else Path(f"{mesh.stem}-icr-study")
-    folder.mkdir(parents=True, exist_ok=True)
     alphas = tuple(args.alphas)
+    for option, values in (("--alphas", alphas), ("--alpha", (args.alpha,))):
+        for a in values:
+            if not 0 < a <= 1:
+                raise IcrError(f"{option} must be in (0, 1]; got {a!r}")
+    folder = out_folder(args.out_dir or f"{mesh.stem}-icr-study")
     with tqdm(
         total=len(set(alphas) | {args.alpha}) + 2, desc="study", leave=False, disable=None
     ) as bar:

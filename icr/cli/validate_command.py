@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .common import png
+from .common import png, writable
 from .physics_options import add_sim_options, sim_config, validation_table
 
 
@@ -16,6 +16,7 @@ def add_parser(sub):
         "the object with frictionless fingers in MuJoCo, perturb, judge.",
     )
     v.add_argument("result", help="an icr-result/2 file")
+    v.add_argument("--mesh", help="the object's mesh, if not at the path the result names")
     v.add_argument("--seed", type=int, default=0)
     v.add_argument("--out", help="report file (default: RESULT.validation.json)")
     v.add_argument("--plot", help="write FILE.png (displacements) and FILE_grasp.png")
@@ -54,11 +55,14 @@ def run(args) -> int:
     from ..result import load_result
 
     args.plot = png(args.plot)
+    out = Path(args.out) if args.out else Path(args.result).with_suffix(".validation.json")
+    for option, path in (("--out", out), ("--plot", args.plot), ("--export-xml", args.export_xml)):
+        if path is not None:
+            writable(path, option)
     result = load_result(args.result)
-    surface = surface_for_result(result, result_path=args.result)
+    surface = surface_for_result(result, mesh=args.mesh, result_path=args.result)
     report = run_validation(result, surface, args, result_path=str(args.result))
     print(validation_table(report))
-    out = Path(args.out) if args.out else Path(args.result).with_suffix(".validation.json")
     report.save(out)
     print(f"wrote       {out}")
     if args.plot:
