@@ -94,7 +94,7 @@ def test_manifest_gives_per_object_settings_and_clear_errors(tmp_path):
     with pytest.raises(BatchInputError, match="line 2: alpha must be a number, got 'half'"):
         discover(folder / "bad.csv")
     (folder / "far.csv").write_text("path,alpha\nbox.obj,1.5\n")
-    with pytest.raises(BatchInputError, match=r"box.obj: alpha must be in \(0.0, 1.0\]"):
+    with pytest.raises(BatchInputError, match=r"box.obj: alpha must be in \(0, 1\]"):
         run_batch(folder / "far.csv", tmp_path / "far-out", FAST)
     with pytest.raises(BatchInputError, match="batch input not found"):
         discover(tmp_path / "nowhere")

@@ -182,14 +182,14 @@ def test_contact_patch(knight, knight_tip):
 @pytest.mark.parametrize("radius", [-0.004, 0.0, float("nan"), float("inf"), 0.2, "4 mm"])
 def test_bad_finger_radius(box, radius):
     # half the box's diagonal is 0.158 m
-    with pytest.raises(ParameterError, match=r"^finger_radius must be in \(0\.0, 0\.15") as info:
+    with pytest.raises(ParameterError, match=r"^finger_radius must be in \(0, 0\.15") as info:
         fingertip_surface(box, radius)
     assert "\n" not in str(info.value) and repr(radius) in str(info.value)
 
 
 @pytest.mark.parametrize("spacing", [-0.001, 0.0, float("nan")])
 def test_bad_spacing(box, spacing):
-    with pytest.raises(ParameterError, match=r"^spacing must be in \(0\.0, ") as info:
+    with pytest.raises(ParameterError, match=r"^spacing must be in \(0, ") as info:
         fingertip_surface(box, 0.008, spacing=spacing)
     assert "\n" not in str(info.value)
 

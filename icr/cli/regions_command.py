@@ -138,7 +138,7 @@ def run(args) -> int:
     for w in p.result.warnings:
         print(f"warning: {w}", file=sys.stderr)
     p.save(out)
-    extra = f" and {out.stem}.surface.obj" if p.surface.kind != "mesh" else ""
+    extra = f" and {out.with_name(out.stem + '.surface.obj')}" if p.surface.kind != "mesh" else ""
     print(f"wrote       {out}{extra}")
     if args.tradeoff:
         _write_tradeoff(p, out, args)
