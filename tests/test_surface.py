@@ -125,10 +125,13 @@ def test_nan_coordinates(tmp_path):
 
 
 def test_zero_volume_mesh(tmp_path):
-    # two triangles back to back: closed, but flat
-    text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n"
-    with pytest.raises(icr.MeshError, match="zero volume"):
-        icr.load_surface(_write(tmp_path, "flat.obj", text))
+    # two triangles back to back: closed, but flat; and an open flat square (once analysed with
+    # fingertips and reported as guaranteed, then a traceback in MuJoCo for its NaN inertia)
+    closed = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n"
+    square = "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n"
+    for name, text in (("flat.obj", closed), ("square.obj", square)):
+        with pytest.raises(icr.MeshError, match="is flat.*encloses no volume"):
+            icr.load_surface(_write(tmp_path, name, text))
 
 
 def test_all_faces_degenerate(tmp_path):
