@@ -13,7 +13,8 @@ the analysed surface and the object as analysed, read back and checked by hash
 - :func:`audit`: that, and grasps sampled from the regions (region face corners and random
   points of them), each contact's wrench rebuilt the way the README states the guarantee
   (point contacts: the face's normal; fingertips: the nearest object point, libigl), each
-  grasp's quality from qhull's hull. It samples, so it can find a false claim but cannot prove
+  grasp's quality from qhull's hull, and each contact checked against its region's zone
+  normals (``a . w >= min_quality``). It samples, so it can find a false claim but cannot prove
   a true one.
 """
 
@@ -59,6 +60,9 @@ class AuditReport:
         The lowest quality among them.
     min_quality : float
         ``Q_r``, the claim.
+    zone_lowest : float or None
+        The least ``a . w`` over the sampled contacts ``w`` and their regions' zone normals
+        ``a`` (None when the file has no zones): each zone claims at least ``Q_r``.
     """
 
     grasp_quality: float
@@ -66,10 +70,13 @@ class AuditReport:
     samples: int
     lowest: float
     min_quality: float
+    zone_lowest: float | None = None
 
     @property
     def holds(self) -> bool:
-        return self.lowest >= self.min_quality * (1 - RELATIVE) - 1e-12
+        floor = self.min_quality * (1 - RELATIVE) - 1e-12
+        zones = self.zone_lowest is None or self.zone_lowest >= floor
+        return self.lowest >= floor and zones
 
 
 def _quality(wrenches) -> float:
@@ -233,7 +240,12 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
     tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
     rng = np.random.default_rng(seed)
     regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
-    lowest = math.inf
+    zones = None
+    if result.zone_normals is not None:
+        zones = [np.asarray(z, dtype=float).reshape(-1, 6) for z in result.zone_normals]
+        if len(zones) != len(regions):
+            _fail(path, "the zone normals are not one set per region")
+    lowest = zone_lowest = math.inf
     for k in range(int(samples)):
         faces = np.array([rng.choice(r) for r in regions])
         if result.coverage != "face":
@@ -243,11 +255,17 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
         else:
             bary = rng.dirichlet(np.ones(3), size=len(faces))
             points = np.einsum("fk,fkd->fd", bary, tri[faces])
-        lowest = min(lowest, _quality(wrench(points, faces)))
+        w = wrench(points, faces)
+        lowest = min(lowest, _quality(w))
+        if zones is not None:  # each contact inside its region's zone: a . w >= Q_r
+            zone_lowest = min(
+                zone_lowest, min(float((z @ wi).min()) for z, wi in zip(zones, w, strict=True))
+            )
     return AuditReport(
         grasp_quality=rebuilt,
         tolerance_m=tolerance,
         samples=int(samples),
         lowest=lowest if samples else math.nan,
         min_quality=result.min_quality,
+        zone_lowest=None if zones is None or not samples else zone_lowest,
     )

@@ -274,6 +274,14 @@ def test_audit_accepts_a_result_and_refuses_edited_copies(tmp_path):
         "tip": (lambda d: d["surface"].__setitem__("finger_radius_m", 0.016), "fingertip radius"),
         "summary": (lambda d: d["summary"].__setitem__("n_grasps", 10**40), "n_grasps"),
     }
+    # a zone turned inside out: no contact of region 0 reaches Q_r along its normals
+    bad = _edited(
+        path, tmp_path, "zone",
+        lambda d: d["zone_normals"].__setitem__(0, [[-x for x in a] for a in d["zone_normals"][0]]),
+    )  # fmt: skip
+    flipped = audit(bad, samples=20)
+    assert report.zone_lowest >= result.min_quality * (1 - 1e-6)
+    assert not flipped.holds and flipped.zone_lowest < 0 < flipped.lowest  # zones, not grasps
     for name, (edit, says) in edits.items():
         bad = _edited(path, tmp_path, name, edit)
         with pytest.raises(ResultFileError, match=says):

@@ -130,7 +130,7 @@ def test_zero_volume_mesh(tmp_path):
     closed = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 3 2\n"
     square = "v 0 0 0\nv 0.05 0 0\nv 0.05 0.05 0\nv 0 0.05 0\nf 1 2 3\nf 1 3 4\n"
     for name, text in (("flat.obj", closed), ("square.obj", square)):
-        with pytest.raises(icr.MeshError, match="is flat.*encloses no volume"):
+        with pytest.raises(icr.MeshError, match=r"is flat.*encloses no volume"):
             icr.load_surface(_write(tmp_path, name, text))
 
 

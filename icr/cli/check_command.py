@@ -44,11 +44,16 @@ def run(args) -> int:
         f"guarantee   {verdict}: lowest quality {report.lowest:.6g} among {report.samples} "
         f"sampled grasps, Q_r = {report.min_quality:.6g} ({time.perf_counter() - t0:.1f} s)"
     )
+    if report.zone_lowest is not None:
+        print(
+            f"zones       least a . w over the sampled contacts and their regions' zone normals: "
+            f"{report.zone_lowest:.6g} (each zone claims at least Q_r)"
+        )
     if not report.holds:
         print(
-            f"icr: error: a grasp from the regions of {args.result} has quality "
-            f"{report.lowest:.6g}, below the claimed Q_r = {report.min_quality:.6g}: do not "
-            "trust this result",
+            f"icr: error: a grasp or contact from the regions of {args.result} falls below the "
+            f"claimed Q_r = {report.min_quality:.6g} (grasp quality {report.lowest:.6g}, zone "
+            f"reach {report.zone_lowest}): do not trust this result",
             file=sys.stderr,
         )
         return 1
