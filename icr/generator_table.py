@@ -17,46 +17,76 @@ from dataclasses import dataclass
 import numpy as np
 
 
+class Rows:
+    """The rows of a generator table: a first block and the blocks appended after it, read as
+    one array. Splits of faces append blocks (a few thousand rows each) to a first block of
+    half a million: reading gathers from the first block and, where an index falls beyond it,
+    from the later blocks joined once, on first read (a pass over every block per read cost
+    2.3 s of the box's tolerance objective). Shared, never changed, by the tables that take
+    faces from one another."""
+
+    __slots__ = ("_tail", "blocks", "first", "n")
+
+    def __init__(self, blocks):
+        self.blocks = tuple(np.asarray(b, dtype=float).reshape(-1, 6) for b in blocks)
+        self.first = len(self.blocks[0])
+        self.n = sum(len(b) for b in self.blocks)
+        self._tail = None
+
+    def __len__(self) -> int:
+        return self.n
+
+    def appended(self, other: Rows) -> Rows:
+        return Rows(self.blocks + other.blocks)
+
+    def __getitem__(self, idx) -> np.ndarray:
+        """The rows at integer indices of any shape, ``idx.shape + (6,)``."""
+        idx = np.asarray(idx)
+        head = self.blocks[0]
+        if len(self.blocks) == 1:
+            return head[idx]
+        if self._tail is None:
+            self._tail = np.concatenate(self.blocks[1:])
+        out = head[np.minimum(idx, self.first - 1)]
+        later = np.nonzero(idx >= self.first)
+        out[later] = self._tail[idx[later] - self.first]
+        return out
+
+
 @dataclass(frozen=True)
 class GeneratorTable:
     """Wrench generators of ``n`` faces: face ``f`` owns rows ``start[f] : start[f] + count[f]``
-    of the blocks' rows taken one block after another.
+    of :attr:`rows`.
 
     Attributes
     ----------
-    blocks : tuple of (m_i, 6) float
+    rows : Rows, or an (m, 6) float array (made a Rows of one block)
     start, count : (n,) int
     """
 
-    blocks: tuple
+    rows: Rows
     start: np.ndarray
     count: np.ndarray
 
     def __post_init__(self):
-        if isinstance(self.blocks, np.ndarray):
-            object.__setattr__(self, "blocks", (self.blocks,))
+        if not isinstance(self.rows, Rows):
+            object.__setattr__(self, "rows", Rows([self.rows]))
         if len(self.count) and int(self.count.min()) < 1:
             raise ValueError("every face of a generator table needs at least one generator")
 
     @property
+    def blocks(self) -> tuple:
+        """The row blocks, first to last."""
+        return self.rows.blocks
+
+    @property
     def n_rows(self) -> int:
         """Rows in all blocks (those no face owns any more included)."""
-        return sum(len(b) for b in self.blocks)
+        return len(self.rows)
 
     def _rows_at(self, idx) -> np.ndarray:
         """The rows at the given indices, any shape, ``idx.shape + (6,)``."""
-        if len(self.blocks) == 1:
-            return self.blocks[0][idx]
-        ends = np.cumsum([len(b) for b in self.blocks])
-        which = np.searchsorted(ends, idx, side="right")
-        out = np.empty((*idx.shape, 6))
-        begin = 0
-        for b, block in enumerate(self.blocks):
-            here = which == b
-            if here.any():
-                out[here] = block[idx[here] - begin]
-            begin = int(ends[b])
-        return out
+        return self.rows[idx]
 
     def __len__(self) -> int:
         return len(self.count)
@@ -94,7 +124,7 @@ class GeneratorTable:
     def take(self, faces) -> GeneratorTable:
         """The table of the given faces, in that order (rows shared, not copied)."""
         faces = np.asarray(faces, dtype=np.int64)
-        return GeneratorTable(self.blocks, self.start[faces], self.count[faces])
+        return GeneratorTable(self.rows, self.start[faces], self.count[faces])
 
     def replaced(self, faces, other: GeneratorTable) -> GeneratorTable:
         """This table with the given faces' generators replaced by ``other``'s, in order."""
@@ -102,4 +132,4 @@ class GeneratorTable:
         start, count = self.start.copy(), self.count.copy()
         start[faces] = other.start + self.n_rows
         count[faces] = other.count
-        return GeneratorTable(self.blocks + other.blocks, start, count)
+        return GeneratorTable(self.rows.appended(other.rows), start, count)
