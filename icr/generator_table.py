@@ -47,6 +47,8 @@ class Rows:
             return head[idx]
         if self._tail is None:
             self._tail = np.concatenate(self.blocks[1:])
+        if self.first == 0:
+            return self._tail[idx]
         out = head[np.minimum(idx, self.first - 1)]
         later = np.nonzero(idx >= self.first)
         out[later] = self._tail[idx[later] - self.first]

@@ -180,8 +180,10 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
     _check_tolerance(d, analysed)
     # fingertips centred anywhere in two regions never overlap: corners and random points of
     # the regions' faces, every pair of regions (scipy's cdist); the grasp's own faces are
-    # never cut (Algorithm 2's grasp on the box puts fingertips 0 and 5 6.4 mm apart)
-    from scipy.spatial.distance import cdist
+    # never cut (Algorithm 2's grasp on the box puts fingertips 0 and 5 6.4 mm apart); the
+    # least distance between two point sets by scipy's KD-tree (exact nearest neighbours; all
+    # pairs by cdist took 74 s of the box's 40,000-point regions)
+    from scipy.spatial import cKDTree
 
     gen = np.random.default_rng(1)
     points = []
@@ -191,8 +193,9 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
         inner = np.einsum("nk,nkd->nd", gen.dirichlet(np.ones(3), len(tri)), tri)
         points.append(np.vstack([tri.reshape(-1, 3), inner]))
     for i in range(len(points)):
+        tree = cKDTree(points[i])
         for j in range(i + 1, len(points)):
-            assert cdist(points[i], points[j]).min() >= 2 * 0.008 * (1 - 1e-9), (i, j)
+            assert tree.query(points[j])[0].min() >= 2 * 0.008 * (1 - 1e-9), (i, j)
     # the patches index the object's faces as analysed: the box refined, written beside
     solid = path.parent / d["surface"]["object_path"]
     assert hashlib.sha256(solid.read_bytes()).hexdigest() == d["surface"]["object_sha256"]
