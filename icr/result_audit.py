@@ -63,6 +63,8 @@ class AuditReport:
     zone_lowest : float or None
         The least ``a . w`` over the sampled contacts ``w`` and their regions' zone normals
         ``a`` (None when the file has no zones): each zone claims at least ``Q_r``.
+    finger_radius_m : float
+        The fingertips' radius the regions are for (0: point contacts).
     """
 
     grasp_quality: float
@@ -71,6 +73,7 @@ class AuditReport:
     lowest: float
     min_quality: float
     zone_lowest: float | None = None
+    finger_radius_m: float = 0.0
 
     @property
     def holds(self) -> bool:
@@ -268,4 +271,5 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
         lowest=lowest if samples else math.nan,
         min_quality=result.min_quality,
         zone_lowest=None if zones is None or not samples else zone_lowest,
+        finger_radius_m=float(result.finger_radius),
     )

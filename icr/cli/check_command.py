@@ -35,9 +35,11 @@ def run(args) -> int:
         f"{report.grasp_quality:.6g} rebuilt from its faces"
     )
     if report.tolerance_m is not None:
+        r = report.finger_radius_m
+        tip = f"fingertips of radius {r * 1e3:.3g} mm" if r > 0 else "point contacts"
         print(
             f"tolerance   re-measured about the aim points: each finger stays in its region "
-            f"within {mm(report.tolerance_m)} mm"
+            f"within {mm(report.tolerance_m)} mm ({tip})"
         )
     verdict = "holds" if report.holds else "FAILS"
     print(
