@@ -194,6 +194,25 @@ class FingertipSurface:
         return trimesh.Trimesh(self.vertices, self.faces, process=False)
 
 
+MAX_RADIUS_FRACTION = 0.25
+"""The largest fingertip radius accepted, as a fraction of the object's bounding-box diagonal:
+150 mm fingertips on the 315 mm box (or 30 mm ones on the 73 mm knight) left regions of no
+tolerance whose aim points' fingertips overlapped."""
+
+
+def check_finger_radius(finger_radius, diagonal: float) -> float:
+    """``finger_radius`` as a float, or :class:`ParameterError`: not a positive number, or
+    above :data:`MAX_RADIUS_FRACTION` of the object's ``diagonal``."""
+    r = float(check_range("finger_radius", finger_radius, low=0.0, low_open=True))
+    if r > MAX_RADIUS_FRACTION * diagonal:
+        raise ParameterError(
+            f"finger_radius {r!r} m is too large for this object (its diagonal is "
+            f"{diagonal * 1e3:.4g} mm): at most a quarter of it, "
+            f"{MAX_RADIUS_FRACTION * diagonal * 1e3:.4g} mm, is accepted; give a smaller radius"
+        )
+    return r
+
+
 def fingertip_surface(
     mesh: trimesh.Trimesh,
     finger_radius: float,
@@ -208,7 +227,7 @@ def fingertip_surface(
     mesh : trimesh.Trimesh
         The object, in metres.
     finger_radius : float, m
-        Radius ``r`` of the spherical fingertip, in ``(0, diagonal / 2]`` with ``diagonal`` that
+        Radius ``r`` of the spherical fingertip, in ``(0, diagonal / 4]`` with ``diagonal`` that
         of the mesh's bounding box.
     spacing : float or None, m
         Step of the distance grid. ``None``: ``min(r / 3, diagonal / 80)``, raised to keep about
@@ -229,7 +248,7 @@ def fingertip_surface(
     MeshError
         The mesh has no triangles or non-finite coordinates.
     ParameterError
-        ``finger_radius`` is not in ``(0, diagonal / 2]``; ``spacing`` is not positive, is so
+        ``finger_radius`` is not in ``(0, diagonal / 4]``; ``spacing`` is not positive, is so
         fine that the grid would exceed :data:`MAX_GRID_POINTS`, or so coarse that the grid
         holds no surface; ``inside`` is not callable.
 
@@ -244,9 +263,7 @@ def fingertip_surface(
     vertices, faces = _checked_mesh(mesh)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
     diagonal = float(np.linalg.norm(hi - lo))
-    r = float(
-        check_range("finger_radius", finger_radius, low=0.0, high=diagonal / 2, low_open=True)
-    )
+    r = check_finger_radius(finger_radius, diagonal)
     if spacing is not None:
         spacing = float(check_range("spacing", spacing, low=0.0, high=diagonal, low_open=True))
         finest = _grid_step(0.0, hi - lo, r, finest=True)

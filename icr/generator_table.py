@@ -86,10 +86,6 @@ class GeneratorTable:
         """Rows in all blocks (those no face owns any more included)."""
         return len(self.rows)
 
-    def _rows_at(self, idx) -> np.ndarray:
-        """The rows at the given indices, any shape, ``idx.shape + (6,)``."""
-        return self.rows[idx]
-
     def __len__(self) -> int:
         return len(self.count)
 
@@ -106,7 +102,7 @@ class GeneratorTable:
         w = int(c.max()) if c.size else 0
         last = np.maximum(c - 1, 0)
         idx = self.start[faces][..., None] + np.minimum(np.arange(w), last[..., None])
-        return self._rows_at(idx)
+        return self.rows[idx]
 
     def gathered(self, faces) -> tuple[np.ndarray, np.ndarray]:
         """The generators of ``faces`` one face after another, unpadded, ``(m, 6)``, and the row
@@ -117,11 +113,11 @@ class GeneratorTable:
         begin = np.zeros(len(c), dtype=np.int64)
         np.cumsum(c[:-1], out=begin[1:])
         idx = np.repeat(self.start[faces] - begin, c) + np.arange(int(c.sum()))
-        return self._rows_at(idx), begin
+        return self.rows[idx], begin
 
     def face(self, f) -> np.ndarray:
         """The generators of one face, ``(count, 6)``."""
-        return self._rows_at(np.arange(self.start[f], self.start[f] + self.count[f]))
+        return self.rows[np.arange(self.start[f], self.start[f] + self.count[f])]
 
     def take(self, faces) -> GeneratorTable:
         """The table of the given faces, in that order (rows shared, not copied)."""

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
+from .fingertip import check_finger_radius
 from .grasp import as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .optimize import OptimizationResult, optimize_grasp
@@ -64,12 +64,6 @@ def _finite(x):
     return float(x) if np.isfinite(x) else None
 
 
-MAX_RADIUS_FRACTION = 0.25
-"""The largest fingertip radius accepted, as a fraction of the object's diagonal: 150 mm
-fingertips on the 315 mm box (or 30 mm ones on the 73 mm knight) left regions of no tolerance
-whose aim points' fingertips overlapped."""
-
-
 def prepare_surface(
     surface: ContactSurface,
     *,
@@ -86,13 +80,8 @@ def prepare_surface(
     from .errors import check_range
 
     check_range("finger_radius", finger_radius, low=0)
-    diagonal = float(np.linalg.norm(surface.mesh.extents))
-    if finger_radius > MAX_RADIUS_FRACTION * diagonal:
-        raise ParameterError(
-            f"finger_radius {finger_radius * 1e3:.4g} mm is too large for this object (its "
-            f"diagonal is {diagonal * 1e3:.4g} mm): at most a quarter of it, "
-            f"{MAX_RADIUS_FRACTION * diagonal * 1e3:.4g} mm, is accepted; give a smaller radius"
-        )
+    if finger_radius > 0:  # refused before any refinement when too large for the object
+        check_finger_radius(finger_radius, float(np.linalg.norm(surface.mesh.extents)))
     if (coverage == "face" or finger_radius > 0) and max_edge is not None:
         if max_edge == "auto":
             max_edge = AUTO_EDGE_FRACTION * float(np.linalg.norm(surface.mesh.extents))

@@ -128,11 +128,9 @@ def _fail(path, what: str):
     raise ResultFileError(f"{path}: {what}; the file does not match its own data (edited?)")
 
 
-def check_consistency(result, surface, path="the result") -> tuple[float, float | None]:
-    """Raise :class:`ResultFileError` where the result's fields disagree with each other or
-    with its analysed surface; returns the grasp's quality rebuilt from its faces and the
-    smallest tolerance radius re-measured about the aim points (None without aim points)."""
-    n = surface.n_faces
+def check_regions(result, n_faces: int, path="the result") -> None:
+    """Raise :class:`ResultFileError` unless every region lists faces of a surface of
+    ``n_faces``, none twice, starting with its grasp face, one region per finger."""
     grasp = tuple(result.grasp.faces)
     if not (len(grasp) == len(result.regions) == result.n_fingers):
         _fail(
@@ -142,12 +140,20 @@ def check_consistency(result, surface, path="the result") -> tuple[float, float 
         )
     for i, region in enumerate(result.regions):
         r = np.asarray(region, dtype=np.int64)
-        if r.size == 0 or r.min() < 0 or r.max() >= n:
-            _fail(path, f"region {i} names faces outside the analysed surface's {n}")
+        if r.size == 0 or r.min() < 0 or r.max() >= n_faces:
+            _fail(path, f"region {i} names faces outside the analysed surface's {n_faces}")
         if int(r[0]) != grasp[i]:
             _fail(path, f"region {i} does not start with the grasp's face {grasp[i]}")
         if len(np.unique(r)) != len(r):
             _fail(path, f"region {i} lists a face twice")
+
+
+def check_consistency(result, surface, path="the result") -> tuple[float, float | None]:
+    """Raise :class:`ResultFileError` where the result's fields disagree with each other or
+    with its analysed surface; returns the grasp's quality rebuilt from its faces and the
+    smallest tolerance radius re-measured about the aim points (None without aim points)."""
+    check_regions(result, surface.n_faces, path)
+    grasp = tuple(result.grasp.faces)
     if not (0 < result.alpha <= 1):
         _fail(path, f"alpha {result.alpha!r} is outside (0, 1]")
     q = result.quality
@@ -232,7 +238,7 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
 
     path = Path(path)
     result = load_result(path)
-    surface = load_analysed_surface(result, path, mesh=mesh)
+    surface = load_analysed_surface(result, path, mesh=mesh, check=False)  # checked here:
     rebuilt, tolerance = check_consistency(result, surface, path)
     summary = json.loads(path.read_text()).get("summary") or {}
     if summary.get("n_grasps") not in (None, result.n_grasps):

@@ -943,7 +943,7 @@ def _single_body(mesh: trimesh.Trimesh, where: str, *, largest: bool) -> trimesh
     return trimesh.Trimesh(keep.vertices, keep.faces, process=True)
 
 
-def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurface:
+def load_analysed_surface(result, result_path=None, *, mesh=None, check=True) -> ContactSurface:
     """The surface a result's regions index, rebuilt from its files and checked by hash.
 
     Parameters
@@ -953,6 +953,9 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         The result file; the analysed surface's path in it is relative to it.
     mesh : str, Path or trimesh.Trimesh, optional
         The object's mesh, if not at the path the result names.
+    check : bool
+        Check the result's fields against the surface (:func:`icr.result_audit.check_consistency`);
+        False for a caller that checks them itself.
 
     Raises
     ------
@@ -994,7 +997,7 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         raise ResultFileError(f"the mesh {source} differs from the one of the result (sha256)")
     info = result.surface
     if not info:
-        return _consistent(result, base, result_path)
+        return _consistent(result, base, result_path, check)
     if not info.get("path"):
         raise ResultFileError("the result's analysed surface was never written (save the result)")
     folder = Path(result_path).parent if result_path is not None else Path(".")
@@ -1009,12 +1012,10 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         solid = _checked_file(folder / info["object_path"], info.get("object_sha256"), "object")
         base = _from_file(base, solid, kind="refined", base=base)
     analysed = _checked_file(obj, None, "analysed surface")
-    for i, region in enumerate(result.regions):
-        if region and not 0 <= min(region) <= max(region) < len(analysed.faces):
-            raise ResultFileError(
-                f"region {i} of the result names faces outside its analysed surface's "
-                f"{len(analysed.faces)}; the file does not match its own data (edited?)"
-            )
+    from .result_audit import check_regions
+
+    # before the regions index anything (a face index of 10**7 was an IndexError below)
+    check_regions(result, len(analysed.faces), result_path or "the result")
     touched = None
     if info.get("kind") == "fingertip" and result.contact_patches is not None:
         # what each region face touches is not in the files; its region's patch holds it
@@ -1042,14 +1043,15 @@ def load_analysed_surface(result, result_path=None, *, mesh=None) -> ContactSurf
         touched=touched,
         source_faces=source,
     )
-    return _consistent(result, surface, result_path)
+    return _consistent(result, surface, result_path, check)
 
 
-def _consistent(result, surface, result_path):
+def _consistent(result, surface, result_path, check: bool):
     """The surface, once the result's fields are checked against it and each other."""
-    from .result_audit import check_consistency
+    if check:
+        from .result_audit import check_consistency
 
-    check_consistency(result, surface, result_path if result_path is not None else "the result")
+        check_consistency(result, surface, result_path or "the result")
     return surface
 
 

@@ -181,8 +181,14 @@ def test_contact_patch(knight, knight_tip):
 
 @pytest.mark.parametrize("radius", [-0.004, 0.0, float("nan"), float("inf"), 0.2, "4 mm"])
 def test_bad_finger_radius(box, radius):
-    # half the box's diagonal is 0.158 m
-    with pytest.raises(ParameterError, match=r"^finger_radius must be in \(0, 0\.15") as info:
+    # a quarter of the box's diagonal is 78.82 mm
+    large = isinstance(radius, float) and radius > 0
+    expected = (
+        r"^finger_radius .* is too large for this object .* 78\.82 mm, is accepted"
+        if large
+        else r"^finger_radius must be in \(0, inf\)"
+    )
+    with pytest.raises(ParameterError, match=expected) as info:
         fingertip_surface(box, radius)
     assert "\n" not in str(info.value) and repr(radius) in str(info.value)
 

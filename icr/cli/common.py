@@ -65,11 +65,14 @@ def writable(path, option: str) -> Path:
     return p
 
 
-def out_folder(path) -> Path:
-    """A report folder, made before any work; refused if it is a file or cannot be made."""
+def out_folder(path, *, make: bool = True) -> Path:
+    """A report folder, made before any work (``make``); refused if it is a file or cannot be
+    made."""
     p = Path(path)
     if p.exists() and not p.is_dir():
         raise IcrError(f"--out-dir {path} is a file; give a folder name")
+    if not make:
+        return p
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

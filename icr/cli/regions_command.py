@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..errors import IcrError
+from ..errors import IcrError, check_range
 from .common import (
     add_core_options,
     histogram,
@@ -116,8 +116,7 @@ def run(args) -> int:
                 "are guaranteed, so no positioning tolerance is stated"
             )
         for a in args.tradeoff_alphas:
-            if not 0 < a <= 1:
-                raise IcrError(f"--tradeoff-alphas must each be in (0, 1]; got {a!r}")
+            check_range("--tradeoff-alphas", a, low=0, high=1, low_open=True)
     out = json_out(args.out or f"{mesh.stem}-icr.json")
     t0 = time.perf_counter()
     surface = load(mesh, args, torque_length=args.torque_length)

@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
-from ..errors import IcrError
-from .common import add_core_options, mesh_arg, summary, writable
+from .common import add_core_options, mesh_arg, out_folder, summary, writable
 from .physics_options import add_sim_options, job_settings, validation_table
 
 
@@ -41,9 +39,7 @@ def run(args) -> int:
 
     mesh = mesh_arg(args)
     settings = job_settings(args, workers=args.workers or 2)
-    folder = Path(args.out_dir) if args.out_dir else Path(f"{mesh.stem}-icr-run")
-    if folder.exists() and not folder.is_dir():
-        raise IcrError(f"--out-dir {folder} is a file; give a folder name")
+    folder = out_folder(args.out_dir or f"{mesh.stem}-icr-run", make=False)
     if args.export_xml:
         writable(args.export_xml, "--export-xml")
     surface = load_object(mesh, settings)  # refuses a bad mesh before any folder is made

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ..errors import IcrError
+from ..errors import check_range
 from .common import (
     add_core_options,
     histogram,
@@ -109,8 +109,7 @@ def run(args) -> int:
     alphas = tuple(args.alphas)
     for option, values in (("--alphas", alphas), ("--alpha", (args.alpha,))):
         for a in values:
-            if not 0 < a <= 1:
-                raise IcrError(f"{option} must be in (0, 1]; got {a!r}")
+            check_range(option, a, low=0, high=1, low_open=True)
     folder = out_folder(args.out_dir or f"{mesh.stem}-icr-study")
     with tqdm(
         total=len(set(alphas) | {args.alpha}) + 2, desc="study", leave=False, disable=None
