@@ -402,17 +402,17 @@ def run_batch(
         icr.errors.check_range("timeout", timeout, low=0.0, low_open=True)
     specs = discover(source)
     out = Path(out)
+    keys = {}
+    for s in specs:  # every object's settings checked before anything is written
+        try:
+            keys[s.name] = object_key(s, settings)
+        except ParameterError as exc:  # a manifest's value out of range
+            raise BatchInputError(f"{s.shown}: {exc}") from None
     objects = out / "objects"
     objects.mkdir(parents=True, exist_ok=True)
     stale = remove_partials(objects)
     if stale:
         log(f"removed {stale} unfinished object folders left by an interrupted run")
-    keys = {}
-    for s in specs:
-        try:
-            keys[s.name] = object_key(s, settings)
-        except ParameterError as exc:  # a manifest's value out of range
-            raise BatchInputError(f"{s.shown}: {exc}") from None
     rows: dict[str, dict] = {}
     todo = []
     for s in specs:

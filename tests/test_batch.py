@@ -96,6 +96,7 @@ def test_manifest_gives_per_object_settings_and_clear_errors(tmp_path):
     (folder / "far.csv").write_text("path,alpha\nbox.obj,1.5\n")
     with pytest.raises(BatchInputError, match=r"box.obj: alpha must be in \(0, 1\]"):
         run_batch(folder / "far.csv", tmp_path / "far-out", FAST)
+    assert not (tmp_path / "far-out").exists()  # refused before anything is written
     with pytest.raises(BatchInputError, match="batch input not found"):
         discover(tmp_path / "nowhere")
     empty = tmp_path / "empty"
