@@ -764,7 +764,8 @@ def load_surface(
     ------
     MeshError
         Missing or unreadable file, no triangle faces, NaN or infinite coordinates, no
-        non-degenerate face, a watertight mesh of zero volume, several disjoint bodies, or
+        non-degenerate face, a watertight mesh of zero volume, an open mesh that bounds no
+        solid (:func:`closedness` under one half), several disjoint bodies, or
         a size implausible for a hand (see :func:`check_plausible_size`).
     ParameterError
         ``torque_length`` not a positive finite number, unknown ``units`` or ``body``.
@@ -772,8 +773,8 @@ def load_surface(
     Warns
     -----
     MeshWarning
-        The mesh is not watertight (centre of mass and normal orientation are estimates), or a
-        watertight mesh with inverted winding was re-oriented.
+        The mesh is not watertight (centre of mass and normal orientation are estimates), or
+        its faces were re-wound (inconsistent, or inside out).
     """
     path = sha = None
     if isinstance(mesh_or_path, trimesh.Trimesh):
@@ -826,10 +827,26 @@ def load_surface(
         if abs(volume) <= 1e-9 * scale**3:
             raise MeshError(f"{where} encloses zero volume; give a solid object")
         if volume < 0:
-            normals = -normals
-            notes.append("watertight mesh had inverted winding; normals were re-oriented")
+            # the faces themselves, not only the normals: the fingertip surface takes the
+            # object's inside from the winding number, which inverted faces make -1 there
+            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
+            normals = -np.asarray(mesh.face_normals, dtype=float)
+            notes.append("watertight mesh had inverted winding; its faces were re-wound")
         reference = np.asarray(mesh.center_mass, dtype=float)
     else:
+        closed = closedness(mesh, valid)
+        if closed <= -_CLOSED:  # wound inside out, as the watertight case above
+            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
+            normals = -np.asarray(mesh.face_normals, dtype=float)
+            notes.append(
+                "open mesh wound inside out (winding number -1 within); its faces were re-wound"
+            )
+        elif closed < _CLOSED:
+            raise MeshError(
+                f"{where} is an open surface that bounds no solid: the winding number just "
+                f"either side of its faces sums to {closed:.2f} on average (1 for a closed "
+                f"surface; at least {_CLOSED} needed); close its holes or give a solid object"
+            )
         reference = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
         notes.append(
             "mesh is not watertight: the reference point is the surface centroid, not the centre "
@@ -907,6 +924,37 @@ def check_plausible_size(mesh: trimesh.Trimesh, where: str, units: str = "m") ->
         f"{where} is {size:.4g} m across, implausible for a hand-held object "
         f"({low * 1e3:g} mm to {high:g} m); {hint}"
     )
+
+
+_CLOSED = 0.5
+"""Least :func:`closedness` of an open mesh that is analysed. Measured: the YCB mug with its
+top 1 % to 50 % of faces removed 0.94 to 0.97, with 400 random faces removed 0.975; the box
+without its lid 0.87, without 70 % of it 0.72; a hemisphere 0.63, three quarters of a sphere
+removed 0.43; two triangles folded at a right angle 0.23; a closed mesh 1."""
+
+_CLOSED_SAMPLES = 4000
+
+
+def closedness(mesh: trimesh.Trimesh, valid=None) -> float:
+    """How nearly ``mesh`` bounds a solid: the area-weighted mean, over faces, of the winding
+    numbers (``igl.fast_winding_number``) just behind and just in front of each face's
+    centroid, offset by 5 % of the square root of its area. They sum to 1 for a closed surface
+    wound outward and to -1 wound inward; an open one loses the share of the view that its
+    holes cover (1 - a hole's solid angle / 2 pi), so a sheet gives about 0. At most
+    :data:`_CLOSED_SAMPLES` faces, evenly spaced in the face order, are asked; ``valid``: the
+    faces that may be (default all)."""
+    import igl
+
+    faces = np.flatnonzero(np.ones(len(mesh.faces), bool) if valid is None else valid)
+    if faces.size > _CLOSED_SAMPLES:
+        faces = faces[np.linspace(0, faces.size - 1, _CLOSED_SAMPLES).astype(np.int64)]
+    areas = mesh.area_faces[faces]
+    centres = mesh.triangles_center[faces]
+    step = (0.05 * np.sqrt(areas))[:, None] * mesh.face_normals[faces]
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    tris = np.asarray(mesh.faces, dtype=np.int64)
+    both = igl.fast_winding_number(vertices, tris, np.vstack([centres - step, centres + step]))
+    return float(np.dot(areas, both[: faces.size] + both[faces.size :]) / areas.sum())
 
 
 def _body_volume(part: trimesh.Trimesh) -> float:

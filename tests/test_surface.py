@@ -60,6 +60,38 @@ def test_inverted_winding_is_reoriented_with_a_warning():
     with pytest.warns(icr.MeshWarning, match="inverted winding"):
         s = icr.load_surface(flipped)
     np.testing.assert_allclose(s.normals, -box.face_normals)
+    # the faces are re-wound, not only the normals: the fingertip surface reads the inside from
+    # the winding number (models/box.obj inverted had 42,480 fingertip faces, an inner shell
+    # among them, for 25,364)
+    np.testing.assert_allclose(s.mesh.face_normals, box.face_normals)
+    assert s.mesh.volume > 0
+
+
+def test_open_surfaces_that_bound_no_solid_are_refused_and_inside_out_ones_rewound():
+    from icr.surface import closedness
+
+    # two triangles folded at a right angle: not flat, but no inside to hold
+    folded = trimesh.Trimesh(
+        [[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0, 0, 0.1]], [[0, 1, 2], [0, 3, 1]]
+    )
+    assert abs(closedness(folded)) < 0.3
+    with pytest.raises(icr.MeshError, match="open surface that bounds no solid"):
+        icr.load_surface(folded)
+    sphere = trimesh.creation.icosphere(4).apply_scale(0.05)
+    z = sphere.triangles_center[:, 2]
+    cap = trimesh.Trimesh(sphere.vertices, sphere.faces[z < -0.025], process=False)
+    assert closedness(cap) < 0.5  # three quarters of the sphere gone
+    with pytest.raises(icr.MeshError, match="close its holes"):
+        icr.load_surface(cap)
+    # a sphere with a small hole, wound inside out: re-wound, its normals point inward
+    holed = sphere.faces[z < 0.045]
+    assert closedness(trimesh.Trimesh(sphere.vertices, holed, process=False)) > 0.9
+    inverted = trimesh.Trimesh(sphere.vertices, holed[:, ::-1], process=False)
+    assert closedness(inverted) < -0.9
+    with pytest.warns(icr.MeshWarning, match="wound inside out"):
+        s = icr.load_surface(inverted)
+    outward = s.points / np.linalg.norm(s.points, axis=1, keepdims=True)
+    assert (np.einsum("ij,ij->i", s.normals, outward) < -0.99).all()
 
 
 def test_inconsistent_winding_is_repaired_with_a_warning():
@@ -210,9 +242,17 @@ def test_two_bodies_are_refused_unless_the_largest_is_asked_for():
 
 
 def test_faces_touching_at_one_vertex_are_one_body(tmp_path):
-    # two triangles of a bow tie share vertex 0 only: one (open) body, not two
-    text = "v 0 0 0\nv 0.05 0 0\nv 0 0.05 0\nv -0.05 0 0\nv 0 -0.05 0.01\nf 1 2 3\nf 1 4 5\n"
+    # two tetrahedra of a bow tie share vertex 0 only: one body, not two
+    a = np.array([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0, 0, 0.05]])
+    faces = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    both = trimesh.Trimesh(
+        np.vstack([a, -a[1:]]),
+        np.vstack([faces, np.where(faces > 0, faces + 3, 0)[:, ::-1]]),
+        process=False,
+    )
+    path = tmp_path / "bowtie.obj"
+    both.export(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        s = icr.load_surface(_write(tmp_path, "bowtie.obj", text))
-    assert s.n_faces == 2
+        s = icr.load_surface(path)
+    assert s.n_faces == 8
