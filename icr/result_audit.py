@@ -10,12 +10,16 @@ the analysed surface and the object as analysed, read back and checked by hash
   region ``i`` starting with ``grasp.faces[i]``, ``min_quality = alpha * Q``, the grasp's
   quality rebuilt from its faces, the aim points on their regions, no tolerance radius beyond
   the exact distance to its region's boundary, the fingertip radius that of the surface.
+- :func:`check_zones` (part of the above): the zone normals imply the guarantee, whatever the
+  contacts in them (a positively spanning fan, or the facets of the grasp's hull at each
+  finger).
 - :func:`audit`: that, and grasps sampled from the regions (region face corners and random
   points of them), each contact's wrench rebuilt the way the README states the guarantee
   (point contacts: the face's normal; fingertips: the nearest object point, libigl), each
   grasp's quality from qhull's hull, and each contact checked against its region's zone
-  normals (``a . w >= min_quality``). It samples, so it can find a false claim but cannot prove
-  a true one.
+  normals (``a . w >= min_quality``). The zones are shown to imply the guarantee; that every
+  contact of every region lies in its zone is sampled, so a false claim there can be found,
+  not excluded.
 """
 
 from __future__ import annotations
@@ -65,6 +69,9 @@ class AuditReport:
         ``a`` (None when the file has no zones): each zone claims at least ``Q_r``.
     finger_radius_m : float
         The fingertips' radius the regions are for (0: point contacts).
+    zones_shown : str or None
+        How the zone normals were shown to imply the guarantee (:func:`check_zones`):
+        ``"fan"`` or ``"hull"``; None when the file has no zones.
     """
 
     grasp_quality: float
@@ -74,6 +81,7 @@ class AuditReport:
     min_quality: float
     zone_lowest: float | None = None
     finger_radius_m: float = 0.0
+    zones_shown: str | None = None
 
     @property
     def holds(self) -> bool:
@@ -148,10 +156,12 @@ def check_regions(result, n_faces: int, path="the result") -> None:
             _fail(path, f"region {i} lists a face twice")
 
 
-def check_consistency(result, surface, path="the result") -> tuple[float, float | None]:
+def check_consistency(result, surface, path="the result") -> tuple[float, float | None, str | None]:
     """Raise :class:`ResultFileError` where the result's fields disagree with each other or
-    with its analysed surface; returns the grasp's quality rebuilt from its faces and the
-    smallest tolerance radius re-measured about the aim points (None without aim points)."""
+    with its analysed surface, or its zones do not imply its guarantee (:func:`check_zones`);
+    returns the grasp's quality rebuilt from its faces, the smallest tolerance radius
+    re-measured about the aim points (None without aim points) and how the zones were shown
+    to imply the guarantee."""
     check_regions(result, surface.n_faces, path)
     grasp = tuple(result.grasp.faces)
     if not (0 < result.alpha <= 1):
@@ -161,7 +171,8 @@ def check_consistency(result, surface, path="the result") -> tuple[float, float 
         _fail(path, f"min_quality {result.min_quality!r} is not alpha * Q = {result.alpha * q!r}")
     wrench = _Wrenches(surface)
     faces = np.asarray(grasp, dtype=np.int64)
-    rebuilt = _quality(wrench(surface.points[faces], faces))
+    centroids = wrench(surface.points[faces], faces)
+    rebuilt = _quality(centroids)
     if not math.isclose(rebuilt, result.grasp.quality, rel_tol=RELATIVE, abs_tol=1e-12):
         _fail(
             path,
@@ -179,7 +190,86 @@ def check_consistency(result, surface, path="the result") -> tuple[float, float 
                 f"{np.median(d) * 1e3:.3g}) from the object, not at the fingertip radius "
                 f"{r * 1e3:.3g} mm",
             )
-    return rebuilt, _check_aims(result, surface, path)
+    shown = check_zones(result, centroids, path)
+    return rebuilt, _check_aims(result, surface, path), shown
+
+
+ZONE_MATCH = 1e-6
+"""How near (largest component) a zone normal must be to the unit normal it stands for: a fan
+normal named in six zones, or a facet normal of the grasp's hull rebuilt by qhull; the file
+writes them to 17 digits and the two hull codes agree to about 1e-12."""
+
+
+def check_zones(result, grasp_wrenches, path="the result") -> str | None:
+    """Raise :class:`ResultFileError` unless the zone normals imply the guarantee: any grasp
+    with each contact ``w_k`` in its zone (``a . w_k >= Q_r`` for every ``a`` of zone ``k``) has
+    quality at least ``Q_r``. Returns how that was shown (None when the file has no zones):
+
+    - ``"fan"``: seven zones of six unit normals, seven distinct normals in all, each left out
+      of exactly one zone, of rank 6 and positively spanning ``R^6`` (a linear programme finds
+      weights ``lam >= t > 0`` of unit sum with ``sum lam_f a_f = 0``): the theorem of
+      :mod:`icr.zone_fit`, of which the paper's zones of a seven-finger grasp are a case;
+    - ``"hull"``: every facet of the hull of ``grasp_wrenches`` (qhull) that contains a finger's
+      wrench has its unit normal among that finger's zone normals: the argument of
+      :mod:`icr.regions` (the facets at each vertex span its normal cone, and these cones
+      cover every direction); any further normals only narrow a zone.
+    """
+    from scipy.optimize import linprog
+
+    if result.zone_normals is None:
+        return None
+    zones = [np.asarray(z, dtype=float).reshape(-1, 6) for z in result.zone_normals]
+    if len(zones) != len(result.regions):
+        _fail(path, "the zone normals are not one set per region")
+    for k, z in enumerate(zones):
+        if len(z) and np.abs(np.linalg.norm(z, axis=1) - 1).max() > ZONE_MATCH:
+            _fail(path, f"zone {k} has a normal that is not of unit length")
+    if len(zones) == 7 and all(z.shape == (6, 6) for z in zones):
+        rows = np.vstack(zones)
+        distinct = []
+        for a in rows:
+            if not any(np.abs(a - b).max() <= ZONE_MATCH for b in distinct):
+                distinct.append(a)
+        if len(distinct) == 7:
+            fan = np.array(distinct)
+            named = np.array(
+                [[np.abs(z - a).max(axis=1).min() <= ZONE_MATCH for z in zones] for a in fan]
+            )  # named[f, k]: normal f bounds zone k
+            left_out = [np.flatnonzero(~row) for row in named]
+            once = all(len(k) == 1 for k in left_out)
+            if once and len({int(k[0]) for k in left_out}) == 7:
+                # maximise t: sum lam_f a_f = 0, sum lam = 1, lam_f >= t
+                c = np.zeros(8)
+                c[-1] = -1.0
+                a_eq = np.zeros((7, 8))
+                a_eq[:6, :7] = fan.T
+                a_eq[6, :7] = 1.0
+                a_ub = np.hstack([-np.eye(7), np.ones((7, 1))])
+                lp = linprog(
+                    c,
+                    A_ub=a_ub,
+                    b_ub=np.zeros(7),
+                    A_eq=a_eq,
+                    b_eq=np.r_[np.zeros(6), 1.0],
+                    bounds=[(0, None)] * 7 + [(None, None)],
+                )
+                if np.linalg.matrix_rank(fan, tol=1e-9) == 6 and lp.success and -lp.fun > 1e-9:
+                    return "fan"
+                _fail(path, "the zone normals do not positively span R^6: no guarantee follows")
+    try:
+        hull = ConvexHull(np.asarray(grasp_wrenches, dtype=float))
+    except QhullError:
+        _fail(path, "the grasp's wrenches span no hull, so its zones guarantee nothing")
+    for eq, simplex in zip(hull.equations, hull.simplices, strict=True):
+        for k in simplex:
+            if len(zones[k]) == 0 or np.abs(zones[k] - eq[:6]).max(axis=1).min() > ZONE_MATCH:
+                _fail(
+                    path,
+                    f"the zone normals do not imply the guarantee: zone {k} leaves out a facet "
+                    "of the grasp's hull at its wrench, and its normals are no positively "
+                    "spanning fan",
+                )
+    return "hull"
 
 
 def _check_aims(result, surface, path) -> float | None:
@@ -239,7 +329,7 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
     path = Path(path)
     result = load_result(path)
     surface = load_analysed_surface(result, path, mesh=mesh, check=False)  # checked here:
-    rebuilt, tolerance = check_consistency(result, surface, path)
+    rebuilt, tolerance, shown = check_consistency(result, surface, path)
     summary = json.loads(path.read_text()).get("summary") or {}
     if summary.get("n_grasps") not in (None, result.n_grasps):
         _fail(
@@ -250,10 +340,8 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
     rng = np.random.default_rng(seed)
     regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
     zones = None
-    if result.zone_normals is not None:
+    if result.zone_normals is not None:  # one set per region: check_zones
         zones = [np.asarray(z, dtype=float).reshape(-1, 6) for z in result.zone_normals]
-        if len(zones) != len(regions):
-            _fail(path, "the zone normals are not one set per region")
     lowest = zone_lowest = math.inf
     for k in range(int(samples)):
         faces = np.array([rng.choice(r) for r in regions])
@@ -278,4 +366,5 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
         min_quality=result.min_quality,
         zone_lowest=None if zones is None or not samples else zone_lowest,
         finger_radius_m=float(result.finger_radius),
+        zones_shown=shown,
     )

@@ -277,14 +277,37 @@ def test_audit_accepts_a_result_and_refuses_edited_copies(tmp_path):
         "tip": (lambda d: d["surface"].__setitem__("finger_radius_m", 0.016), "fingertip radius"),
         "summary": (lambda d: d["summary"].__setitem__("n_grasps", 10**40), "n_grasps"),
     }
-    # a zone turned inside out: no contact of region 0 reaches Q_r along its normals
-    bad = _edited(
-        path, tmp_path, "zone",
-        lambda d: d["zone_normals"].__setitem__(0, [[-x for x in a] for a in d["zone_normals"][0]]),
-    )  # fmt: skip
+
+    # every zone turned inside out: still a positively spanning fan (so the zones still imply
+    # Q_r), but no contact reaches Q_r along the normals: found by sampling
+    def inside_out(d):
+        d["zone_normals"] = [[[-x for x in a] for a in z] for z in d["zone_normals"]]
+
+    bad = _edited(path, tmp_path, "zones", inside_out)
     flipped = audit(bad, samples=20)
+    assert report.zones_shown == flipped.zones_shown == "fan"
     assert report.zone_lowest >= result.min_quality * (1 - 1e-6)
     assert not flipped.holds and flipped.zone_lowest < 0 < flipped.lowest  # zones, not grasps
+
+    def replaced(d):  # the reviewer's edit: one normal of zone 0 swapped for another unit one
+        d["zone_normals"][0][2] = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]
+
+    def one_zone_flipped(d):
+        d["zone_normals"][0] = [[-x for x in a] for a in d["zone_normals"][0]]
+
+    def not_spanning(d):  # the seventh normal along the sum of two others: the one dependency
+        # of the seven then has weights -1, -1, 0, 0, 0, 0 and |a_1 + a_2|, not all positive
+        z = np.array(d["zone_normals"], dtype=float)
+        fan = [z[1][0], *z[0]]  # zone 0 lacks normal 0, which zone 1 has first
+        bent = fan[1] + fan[2]
+        fan[6] = list(bent / np.linalg.norm(bent))
+        d["zone_normals"] = [[list(a) for j, a in enumerate(fan) if j != k] for k in range(7)]
+
+    edits |= {
+        "zone": (replaced, "zone normals"),
+        "flip": (one_zone_flipped, "zone normals"),
+        "span": (not_spanning, "positively span"),
+    }
     for name, (edit, says) in edits.items():
         bad = _edited(path, tmp_path, name, edit)
         with pytest.raises(ResultFileError, match=says):
@@ -292,3 +315,68 @@ def test_audit_accepts_a_result_and_refuses_edited_copies(tmp_path):
         if name != "summary":  # the summary is derived; reading the surface ignores it
             with pytest.raises(ResultFileError, match=says):
                 icr.load_analysed_surface(icr.load_result(bad), bad)
+
+
+def _zones_of(points):
+    """Zones of Algorithm 3 for wrenches ``points``: the unit normals of the hull facets
+    (brute force: every 6 of the points whose plane has all others on one side) at each."""
+    from itertools import combinations
+
+    n = len(points)
+    zones = [[] for _ in range(n)]
+    for six in combinations(range(n), 6):
+        p = points[list(six)]
+        normal = np.linalg.svd(p[1:] - p[0])[2][-1]
+        side = (points - p[0]) @ normal
+        if side.max() > 1e-12:
+            normal, side = -normal, -side
+        if side.max() <= 1e-12:  # a facet, outward normal
+            for k in six:
+                zones[k].append(normal)
+    return zones
+
+
+@pytest.mark.parametrize("n_fingers", [7, 8, 9])
+def test_zones_are_shown_to_imply_the_guarantee_or_refused(n_fingers):
+    """check_zones against brute force: the facets of random grasps' hulls, found by trying
+    every six of their wrenches, are accepted (a fan with seven, a hull's facets with more);
+    a zone without one of its facets, or with its normals turned, is refused. And the claim
+    itself: random grasps with each wrench in its zone keep the quality."""
+    from types import SimpleNamespace
+
+    from icr.result_audit import _quality, check_zones
+
+    rng = np.random.default_rng(n_fingers)
+    checked = 0
+    while checked < 5:
+        w = rng.normal(size=(n_fingers, 6))
+        q = _quality(w)
+        if q <= 0.05:
+            continue  # no force closure: draw again
+        checked += 1
+        zones = _zones_of(w)
+        result = SimpleNamespace(zone_normals=zones, regions=[[0]] * n_fingers)
+        assert check_zones(result, w) == ("fan" if n_fingers == 7 else "hull")
+        # the claim the check stands for, by sampling: each wrench moved within its zone
+        q_r = 0.5 * q
+        moves = 0
+        for _ in range(100):  # each wrench moved to a random point of its zone near it
+            moved = w.copy()
+            for i, z in enumerate(zones):
+                for _try in range(20):
+                    m = w[i] + rng.normal(scale=0.3, size=6)
+                    if len(z) == 0 or (np.array(z) @ m >= q_r).all():
+                        moved[i] = m
+                        moves += 1
+                        break
+            assert _quality(moved) >= q_r - 1e-12
+        assert moves >= 20 * n_fingers  # the wrenches did move: the claim was tested
+        k = next(i for i, z in enumerate(zones) if len(z) > 1)
+        fewer = [list(z) for z in zones]
+        fewer[k] = fewer[k][1:]
+        with pytest.raises(icr.ResultFileError, match="zone normals"):
+            check_zones(SimpleNamespace(zone_normals=fewer, regions=result.regions), w)
+        turned = [list(z) for z in zones]
+        turned[k] = [-a for a in turned[k]]
+        with pytest.raises(icr.ResultFileError, match="zone normals"):
+            check_zones(SimpleNamespace(zone_normals=turned, regions=result.regions), w)

@@ -46,6 +46,12 @@ def run(args) -> int:
         f"guarantee   {verdict}: lowest quality {report.lowest:.6g} among {report.samples} "
         f"sampled grasps, Q_r = {report.min_quality:.6g} ({time.perf_counter() - t0:.1f} s)"
     )
+    if report.zones_shown is not None:
+        how = {
+            "fan": "seven unit normals that positively span R^6 (a linear programme)",
+            "hull": "the facets of the grasp's hull at each finger (qhull)",
+        }[report.zones_shown]
+        print(f"zones       imply Q_r for any contacts in them: {how}")
     if report.zone_lowest is not None:
         print(
             f"zones       least a . w over the sampled contacts and their regions' zone normals: "
