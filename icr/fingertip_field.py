@@ -18,7 +18,7 @@ features touched from ``f`` (``touched``, kept for the contact patches and for c
 physics' normals with the analysis). That hull is loose on a scan: at a vertex it spans the
 normals of every face around it (7.6 degrees apart on the YCB mug, median), while a fingertip
 centred on a small face sees the vertex along directions within a degree or two. The zone test
-therefore uses :func:`feature_generators`: for each feature touched, the wrenches spanning the
+therefore uses :func:`feature_generator_table`: for each feature touched, the wrenches spanning the
 contacts with *that* feature from *that* face (a face's normal at the face's corners; the
 directions from a vertex or an edge to the face's corners), exact by the same bilinearity.
 Algorithm 3's face test holds for every real contact of a fingertip centred on ``f`` whose
@@ -456,19 +456,16 @@ def _edge_extremes(ea, eb, corners, n_a, n_b):
     length = np.linalg.norm(eb - ea, axis=-1)
     e = (eb - ea) / np.maximum(length, 1e-300)[:, None]
     t = np.einsum("sld,sd->sl", corners - ea[:, None, :], e)  # (s, 3)
-    points = [corners]
-    inside = [(t >= 0) & (t <= length[:, None])]
-    for lo, hi in ((0, 1), (1, 2), (2, 0)):
-        for level in (np.zeros_like(length), length):
-            d_lo, d_hi = t[:, lo] - level, t[:, hi] - level
-            crosses = d_lo * d_hi < 0
-            w = np.where(crosses, d_lo / np.where(crosses, d_lo - d_hi, 1.0), 0.0)
-            points.append(
-                (corners[:, lo] + w[:, None] * (corners[:, hi] - corners[:, lo]))[:, None]
-            )
-            inside.append(crosses[:, None])
-    points = np.concatenate(points, axis=1)  # (s, 9, 3)
-    inside = np.concatenate(inside, axis=1)
+    # where each side (0-1, 1-2, 2-0) crosses each plane (t = 0, t = length): (s, 3, 2)
+    levels = np.stack([np.zeros_like(length), length], axis=1)[:, None, :]
+    d_lo = t[:, :, None] - levels
+    d_hi = t[:, [1, 2, 0], None] - levels
+    crosses = d_lo * d_hi < 0
+    w = np.where(crosses, d_lo / np.where(crosses, d_lo - d_hi, 1.0), 0.0)
+    side = corners[:, [1, 2, 0]] - corners
+    cut = corners[:, :, None, :] + w[..., None] * side[:, :, None, :]
+    points = np.concatenate([corners, cut.reshape(-1, 6, 3)], axis=1)  # (s, 9, 3)
+    inside = np.concatenate([(t >= 0) & (t <= length[:, None]), crosses.reshape(-1, 6)], axis=1)
     none = ~inside.any(axis=1)  # rounding: keep the corners
     inside[none, :3] = True
     rel = ea[:, None, :] - points  # p - x up to the component along the edge
@@ -506,9 +503,11 @@ def _edge_extremes(ea, eb, corners, n_a, n_b):
     )
 
 
-def feature_generators(object_mesh, triangles, features, reference_point, torque_length):
+def feature_generator_table(object_mesh, triangles, features, reference_point, torque_length):
     """Wrenches whose convex hull, up to a positive scale, holds the wrench of every fingertip
-    centred in each triangle and touching one of its features, ``(f, 6 k, 6) float``.
+    centred in each triangle and touching one of its features, as a
+    :class:`icr.generator_table.GeneratorTable`: three rows for a face or vertex feature, four
+    for an edge (its two contacts with its two directions).
 
     A centre ``x`` in a triangle with corners ``x_l`` that touches
 
@@ -525,32 +524,15 @@ def feature_generators(object_mesh, triangles, features, reference_point, torque
 
     A combination with weights summing to ``s >= 1`` reaches ``s`` times as far along a zone
     normal as their convex combination, so a zone test passed by every generator (at a positive
-    level) holds for all those contacts. Rows are padded by repeating a generator of the
-    face's first feature.
+    level) holds for all those contacts.
     """
-    f, k = features.shape[:2]
-    wrench, real, slots = _feature_wrenches(
-        object_mesh, triangles, features, reference_point, torque_length
-    )
-    out = np.empty((len(slots), 6, 6))
-    out[real] = wrench
-    # padding slots repeat their face's first feature, which is always a real one
-    pad = np.flatnonzero(slots[:, 0] < 0)
-    out[pad] = out[(pad // k) * k]
-    return out.reshape(f, 6 * k, 6)
-
-
-def feature_generator_table(object_mesh, triangles, features, reference_point, torque_length):
-    """:func:`feature_generators` as a :class:`icr.generator_table.GeneratorTable` of the
-    distinct rows: the first three of a face or vertex feature (the next three repeat them), the
-    first four of an edge (its two contacts with its two directions); no padding."""
     from .generator_table import GeneratorTable
 
     f, k = features.shape[:2]
     wrench, real, slots = _feature_wrenches(
         object_mesh, triangles, features, reference_point, torque_length
     )
-    j = np.arange(6)
+    j = np.arange(4)
     keep = (j < 3) | ((j == 3) & (slots[real, 0] == EDGE)[:, None])
     count = np.bincount(real // k, weights=keep.sum(axis=1), minlength=f).astype(np.int64)
     start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
@@ -558,8 +540,9 @@ def feature_generator_table(object_mesh, triangles, features, reference_point, t
 
 
 def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_length):
-    """The six wrenches of each real feature slot (:func:`feature_generators`):
-    ``(wrenches (r, 6, 6), real slot indices (r,), slots (f k, 3))``."""
+    """The generators of each real feature slot (:func:`feature_generator_table`):
+    ``(wrenches (r, 4, 6), real slot indices (r,), slots (f k, 3))``; a face or vertex feature
+    has three, its fourth row repeating its first."""
     verts = np.asarray(object_mesh.vertices, dtype=float)
     normals = -np.asarray(object_mesh.face_normals, dtype=float)  # inward
     c = np.asarray(reference_point, dtype=float)
@@ -583,19 +566,19 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
     face_normal[edges[coplanar]] = n_a[coplanar]
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
-    gen_n = np.empty((len(kind), 6, 3))
-    gen_p = np.empty((len(kind), 6, 3))
-    # faces: (x_l, n_F), twice
+    gen_n = np.empty((len(kind), 4, 3))
+    gen_p = np.empty((len(kind), 4, 3))
+    # faces: (x_l, n_F), and the first again
     at = np.flatnonzero(kind == FACE)
     gen_n[at] = face_normal[at, None, :]
-    gen_p[at, :3] = gen_p[at, 3:] = x[owner[at]]
-    # vertices: (v, unit(v - x_l)), twice
+    gen_p[at, :3] = x[owner[at]]
+    gen_p[at, 3] = gen_p[at, 0]
+    # vertices: (v, unit(v - x_l)), and the first again
     at = np.flatnonzero(kind == VERTEX)
     v = verts[a[at]]
     dv = v[:, None, :] - x[owner[at]]
-    gen_n[at, :3] = gen_n[at, 3:] = dv / np.maximum(
-        np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300
-    )
+    gen_n[at, :3] = dv / np.maximum(np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300)
+    gen_n[at, 3] = gen_n[at, 0]
     gen_p[at] = v[:, None, :]
     # edges: (p_lo | p_hi, the two extreme directions of P (p - x) over the triangle's part
     # whose projection falls on the edge)
@@ -604,9 +587,9 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
         p_lo, p_hi, u_lo, u_hi = _edge_extremes(
             verts[a[at]], verts[b[at]], x[owner[at]], n_a[~coplanar], n_b[~coplanar]
         )
-        gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi, u_lo, u_hi], axis=1)
-        gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi, p_lo, p_hi], axis=1)
-    wrench = np.empty((len(real), 6, 6))
+        gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi], axis=1)
+        gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi], axis=1)
+    wrench = np.empty((len(real), 4, 6))
     wrench[:, :, :3] = gen_n
     wrench[:, :, 3:] = cross(gen_p - c, gen_n) / float(torque_length)
     return wrench, real, slots

@@ -1,7 +1,7 @@
 """Per-face wrench generators of a fingertip surface, stored ragged.
 
 A face's generators span every contact wrench of a fingertip centred on it
-(:func:`icr.fingertip_field.feature_generators`): three or four per feature it touches, and a
+(:func:`icr.fingertip_field.feature_generator_table`): three or four per feature it touches, and a
 face touches one to a dozen features (two on average on the YCB mug). Padding every face to the
 widest made the table eight times its content (120 MB on the mug's certified surface), and each
 split of faces copied it whole. Here each face owns a slice of the rows; splitting faces

@@ -76,7 +76,7 @@ class ContactSurface:
     contact_generators : icr.generator_table.GeneratorTable or None
         Fingertip surfaces: wrenches spanning every contact wrench of a fingertip centred
         anywhere on each face, from the features it touches
-        (:func:`icr.fingertip_field.feature_generators`): each vertex or edge contact with the
+        (:func:`icr.fingertip_field.feature_generator_table`): each vertex or edge contact with the
         directions it really takes, not the normals of every face around it. None: the corner
         wrenches of the ``touched`` faces.
     core_generators : icr.generator_table.GeneratorTable or None

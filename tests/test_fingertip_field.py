@@ -115,7 +115,7 @@ def test_feature_generators_span_the_true_contacts():
     """For fingertips centred anywhere on a face of the knight's surface of centres, the
     contact coal finds (nearest point, normal from the centre to it) has a wrench that reaches,
     along any direction that all the face's generators reach positively, at least as far as
-    the least of them: the property the zone test relies on (``feature_generators``)."""
+    the least of them: the property the zone test relies on (``feature_generator_table``)."""
     surface = _fingertip_surface(MODELS / "knight.obj", 0.0044)
     obj = surface.base.mesh
     rng = np.random.default_rng(3)
