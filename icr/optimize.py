@@ -13,6 +13,9 @@ Two rules choose among improving candidates:
 
 Seven fingers score every candidate exactly by a rank-one update of the simplex's barycentric
 matrix (:func:`icr.quality.replacement_scores`); more fingers recompute hulls with qhull.
+
+On a surface of fingertip centres no move may make two fingertips overlap (centres nearer than
+twice the radius), nor bring them nearer than they already are (:mod:`icr.finger_spacing`).
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import NoForceClosureError, ParameterError, check_range
+from .finger_spacing import Spacing
 from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .quality import (
@@ -70,8 +74,11 @@ class OptimizationResult:
     face_qualities: tuple[float, ...] = ()
 
 
-def _best_replacement_simplex(inv, facets, affine, norms2, faces_pos, method, rng, tolerances):
-    """(candidate position, vertex position) of the move chosen for the centroid quality."""
+def _best_replacement_simplex(
+    inv, facets, affine, norms2, faces_pos, method, rng, tolerances, allowed=None
+):
+    """(candidate position, vertex position) of the move chosen for the centroid quality;
+    ``allowed(block, verts)``: which of those moves may be made (:func:`_scan`)."""
     jstar = int(np.argmin(facets.distances))
     q = facets.distances[jstar]
     threshold = q * (1 + tolerances.improvement)
@@ -92,12 +99,14 @@ def _best_replacement_simplex(inv, facets, affine, norms2, faces_pos, method, rn
             inv, (inv @ affine[:, block]).T, verts, tolerances, column_norms=(col2, norms2[block])
         )
 
-    return _scan(beyond, score, verts, threshold, method, rng)
+    return _scan(beyond, score, verts, threshold, method, rng, allowed)
 
 
-def _scan(pool, score, verts, threshold, method, rng):
+def _scan(pool, score, verts, threshold, method, rng, allowed=None):
     """Score candidate blocks; the first improving candidate in random order ("first") or the
-    best of all ("steepest"). Returns (candidate position, vertex position) or None."""
+    best of all ("steepest"). Returns (candidate position, vertex position) or None.
+    ``allowed(block, verts)``: a ``(b, m) bool`` mask of the moves that may be made (fingertips
+    kept apart, :class:`icr.finger_spacing.Spacing`); None: all."""
     if method == "first":
         pool = pool[rng.permutation(pool.size)]
     start, size = 0, _FIRST_CHUNK if method == "first" else _FULL_CHUNK
@@ -105,6 +114,8 @@ def _scan(pool, score, verts, threshold, method, rng):
     while start < pool.size:
         block = pool[start : start + size]
         scores = score(block)
+        if allowed is not None:
+            scores = np.where(allowed(block, verts), scores, -np.inf)
         best_vert = np.argmax(scores, axis=1)
         best_q = scores[np.arange(block.size), best_vert]
         good = np.flatnonzero(best_q > best[0])
@@ -131,7 +142,7 @@ def _face_state(inv, facets, surface, faces):
 
 
 def _best_face_replacement(
-    inv, facets, surface, faces, norms2, faces_pos, floor, method, rng, tolerances
+    inv, facets, surface, faces, norms2, faces_pos, floor, method, rng, tolerances, allowed=None
 ):
     """(candidate position, vertex position) of the move chosen for the face quality, keeping
     the centroid quality above ``floor``."""
@@ -165,13 +176,14 @@ def _best_face_replacement(
             min_quality=floor,
         )
 
-    return _scan(pool, score, verts, threshold, method, rng)
+    return _scan(pool, score, verts, threshold, method, rng, allowed)
 
 
 def _optimize_simplex(
-    surface, faces, method, rng, max_iterations, objective, tolerances, floor=0.0
+    surface, faces, method, rng, max_iterations, objective, tolerances, floor=0.0, spacing=None
 ):
-    """Algorithm 2 on seven fingers for the centroid or the face quality ("objective")."""
+    """Algorithm 2 on seven fingers for the centroid or the face quality ("objective");
+    ``spacing``: fingertips kept apart (:mod:`icr.finger_spacing`)."""
     w_all = surface.wrenches
     cand = surface.candidates
     affine = surface.candidate_affine
@@ -188,13 +200,29 @@ def _optimize_simplex(
 
     qualities = [value()]
     for _ in range(max_iterations):
+        allowed = None
+        if spacing is not None:
+
+            def allowed(block, verts, faces=faces):
+                return spacing.allowed(cand[block], faces, verts)
+
         if objective == "face":
             move = _best_face_replacement(
-                inv, facets, surface, faces, norms2, position[faces], floor, method, rng, tolerances
+                inv,
+                facets,
+                surface,
+                faces,
+                norms2,
+                position[faces],
+                floor,
+                method,
+                rng,
+                tolerances,
+                allowed,
             )
         else:
             move = _best_replacement_simplex(
-                inv, facets, affine, norms2, position[faces], method, rng, tolerances
+                inv, facets, affine, norms2, position[faces], method, rng, tolerances, allowed
             )
         if move is None:
             break
@@ -229,8 +257,11 @@ def _hull_objective(facets, surface, faces, coverage):
     return best
 
 
-def _optimize_hull(surface, faces, method, rng, max_iterations, coverage, tolerances, floor=0.0):
-    """Algorithm 2 for more than seven fingers, with qhull for every candidate hull.
+def _optimize_hull(
+    surface, faces, method, rng, max_iterations, coverage, tolerances, floor=0.0, spacing=None
+):
+    """Algorithm 2 for more than seven fingers, with qhull for every candidate hull;
+    ``spacing``: fingertips kept apart (:mod:`icr.finger_spacing`).
 
     A pre-screen skips candidate moves that cannot improve: for any unit ``u`` the new quality
     (and so the face quality, never larger) is at most the largest ``u . w`` over the new
@@ -256,7 +287,10 @@ def _optimize_hull(surface, faces, method, rng, max_iterations, coverage, tolera
         for i in facets.vertices[jstar]:
             rest = own[np.arange(k) != i].max(axis=0)  # (f,) reach of the points that stay
             bound = np.maximum(reach[rows], rest[None, :]).min(axis=1)
-            pairs.extend((r, int(i)) for r in rows[bound > threshold])
+            may = rows[bound > threshold]
+            if spacing is not None and may.size:
+                may = may[spacing.allowed(cand[may], faces, [i])[:, 0]]
+            pairs.extend((r, int(i)) for r in may)
         if method == "first":
             pairs = [pairs[k] for k in rng.permutation(len(pairs))]
         best = (threshold, None, None, None)
@@ -309,6 +343,10 @@ def optimize_grasp(
         Candidate order of the first-improvement rule.
     max_iterations : int
         Improvements allowed (the quality increases strictly, so it always ends).
+
+    On a surface of fingertip centres, moves keep the fingertips apart
+    (:class:`icr.finger_spacing.Spacing`): the optimum is the best grasp a hand can place among
+    those the moves reach, not a grasp with two fingertips in one place.
     tolerances : Tolerances
 
     Returns
@@ -336,12 +374,23 @@ def optimize_grasp(
     if coverage not in COVERAGES:
         raise ParameterError(f"coverage must be one of {COVERAGES}; got {coverage!r}")
     run = _optimize_simplex if len(faces) == 7 else _optimize_hull
-    faces, qualities = run(surface, faces, method, rng, max_iterations, "centroid", tolerances)
+    spacing = Spacing.of(surface)  # fingertips: no move makes two of them overlap
+    faces, qualities = run(
+        surface, faces, method, rng, max_iterations, "centroid", tolerances, spacing=spacing
+    )
     face_qualities = []
     if coverage == "face":
         floor = FACE_PHASE_FLOOR * qualities[-1]
         faces, face_qualities = run(
-            surface, faces, method, rng, max_iterations, "face", tolerances, floor=floor
+            surface,
+            faces,
+            method,
+            rng,
+            max_iterations,
+            "face",
+            tolerances,
+            floor=floor,
+            spacing=spacing,
         )
     final = hull_facets(surface.wrenches[faces], tolerances)
     face_q = face_quality(final, surface.estimate_generators(faces)) if coverage == "face" else None

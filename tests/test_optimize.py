@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import MODELS
 from reference import face_quality_qhull, quality_qhull
 
 import icr
@@ -99,3 +100,63 @@ def test_face_optimum_is_local_by_brute_force(box_surface):
                 continue
             best = max(best, face_quality_qhull(s.vertex_wrenches[trial], s.wrenches[trial]))
     assert best <= qf + 1e-9 * abs(qf) + 1e-12
+
+
+def test_spacing_mask_agrees_with_brute_force(box_surface):
+    """Spacing.allowed against building every replaced grasp and measuring its least pairwise
+    distance with numpy: a move is allowed exactly when that is at least min(2 r, the grasp's
+    own least distance)."""
+    from icr.finger_spacing import Spacing
+
+    rng = np.random.default_rng(5)
+    points = rng.uniform(-0.05, 0.05, size=(400, 3))
+    spacing = Spacing(points, 0.03)
+    for _ in range(20):
+        faces = rng.choice(400, size=7, replace=False)
+        cands = rng.choice(400, size=50, replace=False)
+        verts = rng.choice(7, size=3, replace=False)
+        mask = spacing.allowed(cands, faces, verts)
+        p = points[faces]
+        own = min(np.linalg.norm(p[a] - p[b]) for a in range(7) for b in range(a))
+        for ci, c in enumerate(cands):
+            for vi, i in enumerate(verts):
+                trial = faces.copy()
+                trial[i] = c
+                q = points[trial]
+                least = min(np.linalg.norm(q[a] - q[b]) for a in range(7) for b in range(a))
+                expect = least >= min(0.03, own) or c == faces[i]
+                if c in np.delete(faces, i):
+                    expect = False  # a face twice: distance 0
+                assert mask[ci, vi] == expect, (c, i)
+    assert Spacing.of(box_surface) is None  # point contacts have no size
+
+
+def test_algorithm_2_keeps_fingertips_apart(monkeypatch):
+    """On the box with 8 mm fingertips (seed 0, as the pipeline runs it) Algorithm 2 without
+    the spacing puts two fingertip centres 7.25 mm apart, so the two would overlap; with it no
+    two of the 8 mm fingertips do, for three seeds, and the optimum is still force closure."""
+    import warnings
+
+    from scipy.spatial.distance import pdist
+
+    from icr.finger_spacing import Spacing
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        surface = icr.pipeline.prepare_surface(
+            icr.load_surface(MODELS / "box.obj"), finger_radius=0.008, coverage="face"
+        )
+
+    def optimum(seed):
+        rng = np.random.default_rng(seed)
+        start = icr.find_force_closure_grasp(surface, rng=rng).grasp
+        opt = icr.optimize_grasp(surface, start, coverage="face", rng=rng).grasp
+        return opt, float(pdist(surface.points[np.asarray(opt.faces)]).min())
+
+    for seed in range(3):
+        opt, least = optimum(seed)
+        assert least >= 0.016 and opt.quality > 0 and opt.face_quality > 0, (seed, least)
+    with monkeypatch.context() as m:
+        m.setattr(Spacing, "of", classmethod(lambda cls, s: None))
+        _, unspaced = optimum(0)
+    assert unspaced < 0.016  # without the spacing this seed's fingertips overlap
