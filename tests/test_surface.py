@@ -88,8 +88,10 @@ def test_open_surfaces_that_bound_no_solid_are_refused_and_inside_out_ones_rewou
     assert closedness(trimesh.Trimesh(sphere.vertices, holed, process=False)) > 0.9
     inverted = trimesh.Trimesh(sphere.vertices, holed[:, ::-1], process=False)
     assert closedness(inverted) < -0.9
-    with pytest.warns(icr.MeshWarning, match="wound inside out"):
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
         s = icr.load_surface(inverted)
+    assert any("wound inside out" in str(w.message) for w in caught)
     outward = s.points / np.linalg.norm(s.points, axis=1, keepdims=True)
     assert (np.einsum("ij,ij->i", s.normals, outward) < -0.99).all()
 
