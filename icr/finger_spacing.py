@@ -3,11 +3,13 @@
 Two fingertips of radius ``r`` centred at ``x`` and ``y`` on the surface of centres overlap
 when ``|x - y| < 2 r``: no hand can place them both. Algorithm 2 knows nothing of this and on a
 small object may put two contacts side by side (on ``models/box.obj`` with 8 mm fingertips,
-seed 0, two centres 7.25 mm apart, under the 16 mm needed). With fingertips its moves are
-therefore restricted (:class:`Spacing`): a move may not bring the least distance between the
-grasp's centres below ``2 r``, nor below what it already is when the grasp starts closer (a
-start from Algorithm 1 is not spaced; moves may mend it, never worsen it). Point contacts
-have no size and no restriction.
+seed 0, two centres 7.25 mm apart, under the 16 mm needed). Such an optimum is searched for
+again (:func:`icr.optimize_grasp`) with restricted moves (:class:`Spacing`): a move may not
+bring the least distance between the grasp's centres below ``2 r``, nor below what it already
+is when the grasp starts closer (a start from Algorithm 1 is not spaced; moves may mend it,
+never worsen it). The paper's unrestricted moves are kept wherever their optimum is spaced:
+restricting every run changes the path, and so the optimum, where no restriction was needed.
+Point contacts have no size and no restriction.
 """
 
 from __future__ import annotations

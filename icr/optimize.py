@@ -14,12 +14,14 @@ Two rules choose among improving candidates:
 Seven fingers score every candidate exactly by a rank-one update of the simplex's barycentric
 matrix (:func:`icr.quality.replacement_scores`); more fingers recompute hulls with qhull.
 
-On a surface of fingertip centres no move may make two fingertips overlap (centres nearer than
-twice the radius), nor bring them nearer than they already are (:mod:`icr.finger_spacing`).
+On a surface of fingertip centres an optimum with two fingertips overlapping (centres nearer
+than twice the radius) is searched for again with moves that may neither make two overlap nor
+bring them nearer than they already are (:mod:`icr.finger_spacing`).
 """
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 
@@ -344,9 +346,10 @@ def optimize_grasp(
     max_iterations : int
         Improvements allowed (the quality increases strictly, so it always ends).
 
-    On a surface of fingertip centres, moves keep the fingertips apart
-    (:class:`icr.finger_spacing.Spacing`): the optimum is the best grasp a hand can place among
-    those the moves reach, not a grasp with two fingertips in one place.
+    On a surface of fingertip centres, an optimum whose fingertips overlap is searched for
+    again from the same start with moves that keep them apart
+    (:class:`icr.finger_spacing.Spacing`): the optimum is a grasp a hand can place (unless the
+    start's fingertips overlap and no move mends them), not two fingertips in one place.
     tolerances : Tolerances
 
     Returns
@@ -374,24 +377,38 @@ def optimize_grasp(
     if coverage not in COVERAGES:
         raise ParameterError(f"coverage must be one of {COVERAGES}; got {coverage!r}")
     run = _optimize_simplex if len(faces) == 7 else _optimize_hull
-    spacing = Spacing.of(surface)  # fingertips: no move makes two of them overlap
-    faces, qualities = run(
-        surface, faces, method, rng, max_iterations, "centroid", tolerances, spacing=spacing
-    )
-    face_qualities = []
-    if coverage == "face":
-        floor = FACE_PHASE_FLOOR * qualities[-1]
-        faces, face_qualities = run(
-            surface,
-            faces,
-            method,
-            rng,
-            max_iterations,
-            "face",
-            tolerances,
-            floor=floor,
-            spacing=spacing,
+
+    def phases(rng, spacing):
+        found, qualities = run(
+            surface, faces, method, rng, max_iterations, "centroid", tolerances, spacing=spacing
         )
+        face_qualities = []
+        if coverage == "face":
+            floor = FACE_PHASE_FLOOR * qualities[-1]
+            found, face_qualities = run(
+                surface,
+                found,
+                method,
+                rng,
+                max_iterations,
+                "face",
+                tolerances,
+                floor=floor,
+                spacing=spacing,
+            )
+        return found, qualities, face_qualities
+
+    # fingertips: the paper's moves where their optimum keeps the fingertips apart; where it
+    # puts two of them in one place, the search again from the same start and random state
+    # with moves that keep them apart (restricting every run would change the optimum where
+    # no restriction was needed: on the YCB mug, 8 mm fingertips, seed 0, Q_r fell from
+    # 0.0587 to 0.0534 and the tolerance objective's tolerance from 2.42 to 1.27 mm)
+    spacing = Spacing.of(surface)
+    again = copy.deepcopy(rng) if spacing is not None else None
+    found, qualities, face_qualities = phases(rng, None)
+    if spacing is not None and not spacing.spaced(found):
+        found, qualities, face_qualities = phases(again, spacing)
+    faces = found
     final = hull_facets(surface.wrenches[faces], tolerances)
     face_q = face_quality(final, surface.estimate_generators(faces)) if coverage == "face" else None
     return OptimizationResult(

@@ -849,8 +849,9 @@ def load_surface(
             )
         reference = (mesh.triangles_center * areas[:, None]).sum(axis=0) / areas.sum()
         notes.append(
-            "mesh is not watertight: the reference point is the surface centroid, not the centre "
-            f"of mass, and its inside is where its winding number says (closedness {abs(closed):.2f})"
+            "mesh is not watertight: the reference point is the surface centroid, not the "
+            "centre of mass, and its inside is where its winding number says (closedness "
+            f"{abs(closed):.2f})"
         )
     normals[~valid] = 0.0
 
