@@ -323,6 +323,7 @@ def optimize_grasp(
     rng=None,
     max_iterations: int = 10000,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    spaced: bool = True,
 ) -> OptimizationResult:
     """Improve a force-closure grasp to a locally optimal one (Algorithm 2).
 
@@ -346,10 +347,14 @@ def optimize_grasp(
     max_iterations : int
         Improvements allowed (the quality increases strictly, so it always ends).
 
-    On a surface of fingertip centres, an optimum whose fingertips overlap is searched for
-    again from the same start with moves that keep them apart
-    (:class:`icr.finger_spacing.Spacing`): the optimum is a grasp a hand can place (unless the
-    start's fingertips overlap and no move mends them), not two fingertips in one place.
+    spaced : bool
+        On a surface of fingertip centres, an optimum whose fingertips overlap is searched for
+        again from the same start with moves that keep them apart
+        (:class:`icr.finger_spacing.Spacing`): the optimum is a grasp a hand can place (unless
+        the start's fingertips overlap and no move mends them), not two fingertips in one
+        place. False: the paper's moves alone (the tolerance objective's further starts: its
+        search moves from them, and its result's grasp is its regions' aim points, whose
+        clearance ``tolerance.apart_m`` states).
     tolerances : Tolerances
 
     Returns
@@ -403,7 +408,7 @@ def optimize_grasp(
     # with moves that keep them apart (restricting every run would change the optimum where
     # no restriction was needed: on the YCB mug, 8 mm fingertips, seed 0, Q_r fell from
     # 0.0587 to 0.0534 and the tolerance objective's tolerance from 2.42 to 1.27 mm)
-    spacing = Spacing.of(surface)
+    spacing = Spacing.of(surface) if spaced else None
     again = copy.deepcopy(rng) if spacing is not None else None
     found, qualities, face_qualities = phases(rng, None)
     if spacing is not None and not spacing.spaced(found):

@@ -425,8 +425,15 @@ def extra_starts(surface, n_starts: int, rng, *, method="first", tolerances=DEFA
     out = []
     for _ in range(int(n_starts)):
         s = find_force_closure_grasp(surface, n_fingers=7, rng=gen, tolerances=tolerances)
+        # starting points of the search, not results: the paper's moves, fingertips unspaced
         o = optimize_grasp(
-            surface, s.grasp, method=method, coverage="face", rng=gen, tolerances=tolerances
+            surface,
+            s.grasp,
+            method=method,
+            coverage="face",
+            rng=gen,
+            tolerances=tolerances,
+            spaced=False,
         )
         out.append(o.grasp)
     return out
