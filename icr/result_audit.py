@@ -224,13 +224,16 @@ def check_zones(result, grasp_wrenches, path="the result") -> str | None:
     for k, z in enumerate(zones):
         if len(z) and np.abs(np.linalg.norm(z, axis=1) - 1).max() > ZONE_MATCH:
             _fail(path, f"zone {k} has a normal that is not of unit length")
+    not_fan = "they are no fan (seven zones of six normals)"
     if len(zones) == 7 and all(z.shape == (6, 6) for z in zones):
         rows = np.vstack(zones)
         distinct = []
         for a in rows:
             if not any(np.abs(a - b).max() <= ZONE_MATCH for b in distinct):
                 distinct.append(a)
+        not_fan = f"they are no fan of seven normals ({len(distinct)} distinct)"
         if len(distinct) == 7:
+            not_fan = "they are no fan (a normal bounds other than six zones)"
             fan = np.array(distinct)
             named = np.array(
                 [[np.abs(z - a).max(axis=1).min() <= ZONE_MATCH for z in zones] for a in fan]
@@ -265,9 +268,8 @@ def check_zones(result, grasp_wrenches, path="the result") -> str | None:
             if len(zones[k]) == 0 or np.abs(zones[k] - eq[:6]).max(axis=1).min() > ZONE_MATCH:
                 _fail(
                     path,
-                    f"the zone normals do not imply the guarantee: zone {k} leaves out a facet "
-                    "of the grasp's hull at its wrench, and its normals are no positively "
-                    "spanning fan",
+                    f"the zone normals do not imply the guarantee: {not_fan}, and zone {k} "
+                    "leaves out a facet of the grasp's hull at its wrench",
                 )
     return "hull"
 
