@@ -928,10 +928,11 @@ def check_plausible_size(mesh: trimesh.Trimesh, where: str, units: str = "m") ->
 
 
 _CLOSED = 0.5
-"""Least :func:`closedness` of an open mesh that is analysed. Measured: the YCB mug with its
-top 1 % to 50 % of faces removed 0.94 to 0.97, with 400 random faces removed 0.975; the box
-without its lid 0.87, without 70 % of it 0.72; a hemisphere 0.63, three quarters of a sphere
-removed 0.43; two triangles folded at a right angle 0.23; a closed mesh 1."""
+"""Least :func:`closedness` of an open mesh that is analysed. Measured: the YCB mug without
+its faces above 99 % to 50 % of its height 0.94 to 0.97 (above 30 %: 0.69), with 400 random
+faces removed 0.975; ``models/box.obj`` without its faces above 99 % of its height (its lid)
+0.87, above 30 % 0.72; a hemisphere 0.63, a sphere without its faces above a quarter of its
+height from the bottom 0.43; two triangles folded at a right angle 0.23; a closed mesh 1."""
 
 _CLOSED_SAMPLES = 4000
 
