@@ -31,10 +31,9 @@ class Spacing:
     @classmethod
     def of(cls, surface) -> Spacing | None:
         """The spacing of a surface of fingertip centres; None for point contacts."""
-        radius = float(getattr(surface, "finger_radius", 0.0) or 0.0)
-        if surface.kind != "fingertip" or radius <= 0:
+        if surface.kind != "fingertip" or not surface.finger_radius > 0:
             return None
-        return cls(np.asarray(surface.points, dtype=float), 2.0 * radius)
+        return cls(np.asarray(surface.points, dtype=float), 2.0 * float(surface.finger_radius))
 
     def least(self, faces) -> float:
         """The least distance between the centres of a grasp's faces."""

@@ -196,8 +196,9 @@ def check_consistency(result, surface, path="the result") -> tuple[float, float 
 
 ZONE_MATCH = 1e-6
 """How near (largest component) a zone normal must be to the unit normal it stands for: a fan
-normal named in six zones, or a facet normal of the grasp's hull rebuilt by qhull; the file
-writes them to 17 digits and the two hull codes agree to about 1e-12."""
+normal named in six zones (written from one array, so equal), or a facet normal of the
+grasp's hull rebuilt by qhull (on the knight with 8 and 9 fingers the file's zones and qhull's
+facets agreed to 0 and 7.2e-14)."""
 
 
 def check_zones(result, grasp_wrenches, path="the result") -> str | None:

@@ -827,17 +827,13 @@ def load_surface(
         if abs(volume) <= 1e-9 * scale**3:
             raise MeshError(f"{where} encloses zero volume; give a solid object")
         if volume < 0:
-            # the faces themselves, not only the normals: the fingertip surface takes the
-            # object's inside from the winding number, which inverted faces make -1 there
-            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
-            normals = -np.asarray(mesh.face_normals, dtype=float)
+            mesh, normals = _rewound(mesh)
             notes.append("watertight mesh had inverted winding; its faces were re-wound")
         reference = np.asarray(mesh.center_mass, dtype=float)
     else:
         closed = closedness(mesh, valid)
         if closed <= -_CLOSED:  # wound inside out, as the watertight case above
-            mesh = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
-            normals = -np.asarray(mesh.face_normals, dtype=float)
+            mesh, normals = _rewound(mesh)
             notes.append(
                 "open mesh wound inside out (winding number -1 within); its faces were re-wound"
             )
@@ -925,6 +921,14 @@ def check_plausible_size(mesh: trimesh.Trimesh, where: str, units: str = "m") ->
         f"{where} is {size:.4g} m across, implausible for a hand-held object "
         f"({low * 1e3:g} mm to {high:g} m); {hint}"
     )
+
+
+def _rewound(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, np.ndarray]:
+    """The mesh with every face's winding reversed (faces in their order), and its inward
+    normals. The faces themselves, not only the normals: the fingertip surface takes the
+    object's inside from the winding number, which inside-out faces make -1 there."""
+    turned = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
+    return turned, -np.asarray(turned.face_normals, dtype=float)
 
 
 _CLOSED = 0.5

@@ -60,8 +60,9 @@ def run(args) -> int:
     if not report.holds:
         print(
             f"icr: error: a grasp or contact from the regions of {args.result} falls below the "
-            f"claimed Q_r = {report.min_quality:.6g} (grasp quality {report.lowest:.6g}, zone "
-            f"reach {report.zone_lowest}): do not trust this result",
+            f"claimed Q_r = {report.min_quality:.6g} (grasp quality {report.lowest:.6g}"
+            + ("" if report.zone_lowest is None else f", zone reach {report.zone_lowest:.6g}")
+            + "): do not trust this result",
             file=sys.stderr,
         )
         return 1
