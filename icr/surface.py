@@ -697,38 +697,27 @@ def _checked_mesh(raw: trimesh.Trimesh, where: str) -> trimesh.Trimesh:
 
 
 def _consistent_winding(mesh: trimesh.Trimesh) -> tuple[np.ndarray, int]:
-    """Faces re-wound so that every shared edge runs opposite ways in its two faces (face order
-    kept; the global orientation is settled later by the sign of the volume)."""
-    faces = np.array(mesh.faces)
-    adj = mesh.face_adjacency
-    edges = mesh.face_adjacency_edges
+    """Faces re-wound so that every shared edge runs opposite ways in its two faces, patch by
+    patch (libigl's ``bfs_orient``; face order kept, the global orientation settled later by
+    the volume's sign or :func:`closedness`), and how many faces disagreed with the rest of
+    their patch."""
+    import igl
 
-    def forward(f, a, b):  # does face f run a -> b?
-        v = faces[f]
-        return any(v[k] == a and v[(k + 1) % 3] == b for k in range(3))
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    oriented, patch = igl.bfs_orient(faces)
+    oriented, patch = np.asarray(oriented, dtype=np.int64), np.asarray(patch, dtype=np.int64)
+    # counted against each patch's majority: the global orientation is chosen afterwards
+    turned = np.bincount(patch, weights=_reversed_faces(faces, oriented))
+    size = np.bincount(patch)
+    return oriented, int(np.minimum(turned, size - turned).sum())
 
-    nbrs = [[] for _ in range(len(faces))]
-    for (f, g), (a, b) in zip(adj.tolist(), edges.tolist(), strict=True):
-        nbrs[f].append((g, a, b))
-        nbrs[g].append((f, a, b))
-    seen = np.zeros(len(faces), dtype=bool)
-    flipped = 0
-    for start in range(len(faces)):
-        if seen[start]:
-            continue
-        seen[start] = True
-        stack = [start]
-        while stack:
-            f = stack.pop()
-            for g, a, b in nbrs[f]:
-                if seen[g]:
-                    continue
-                if forward(f, a, b) == forward(g, a, b):
-                    faces[g] = faces[g][::-1]
-                    flipped += 1
-                seen[g] = True
-                stack.append(g)
-    return faces, flipped
+
+def _reversed_faces(faces: np.ndarray, oriented: np.ndarray) -> np.ndarray:
+    """Which rows of ``oriented`` run the other way round from the same rows of ``faces``."""
+    same = np.zeros(len(faces), dtype=bool)
+    for shift in range(3):
+        same |= (np.roll(faces, shift, axis=1) == oriented).all(axis=1)
+    return ~same
 
 
 def load_surface(
@@ -765,8 +754,9 @@ def load_surface(
     MeshError
         Missing or unreadable file, no triangle faces, NaN or infinite coordinates, no
         non-degenerate face, a watertight mesh of zero volume, an open mesh that bounds no
-        solid (:func:`closedness` under one half), several disjoint bodies, or
-        a size implausible for a hand (see :func:`check_plausible_size`).
+        solid (:func:`closedness` under one half), faces whose winding cannot be made
+        consistent (one-sided or non-manifold), several disjoint bodies, or a size implausible
+        for a hand (see :func:`check_plausible_size`).
     ParameterError
         ``torque_length`` not a positive finite number, unknown ``units`` or ``body``.
 
@@ -814,11 +804,14 @@ def load_surface(
         )
     normals = -np.asarray(mesh.face_normals, dtype=float)
     watertight = bool(mesh.is_watertight)
-    if watertight and not mesh.is_winding_consistent:
+    if not mesh.is_winding_consistent:
         faces, flipped = _consistent_winding(mesh)
         mesh = trimesh.Trimesh(mesh.vertices, faces, process=False)
         if not mesh.is_winding_consistent:
-            raise MeshError(f"{where} has inconsistent winding that cannot be repaired")
+            raise MeshError(
+                f"{where} has faces whose winding cannot be made consistent (a one-sided or "
+                "non-manifold surface); repair it into a closed manifold solid"
+            )
         notes.append(f"inconsistent winding repaired ({flipped} faces re-wound)")
         normals = -np.asarray(mesh.face_normals, dtype=float)
     if watertight:

@@ -110,6 +110,45 @@ def test_inconsistent_winding_is_repaired_with_a_warning():
     np.testing.assert_allclose(s.reference_point, 0.0, atol=1e-12)
 
 
+def test_open_mesh_with_inconsistent_winding_is_repaired_and_a_one_sided_one_refused():
+    from icr.surface import closedness
+
+    sphere = trimesh.creation.icosphere(4).apply_scale(0.05)
+    holed = sphere.faces[sphere.triangles_center[:, 2] < 0.045].copy()
+    holed[::3] = holed[::3, ::-1]  # a third of the faces wound the wrong way
+    bad = trimesh.Trimesh(sphere.vertices, holed, process=False)
+    # unrepaired, its faces cancel each other's winding numbers: it would be refused as a
+    # surface with holes
+    assert not bad.is_winding_consistent and closedness(bad) < 0.5
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        s = icr.load_surface(bad)
+    messages = " ".join(str(w.message) for w in caught)
+    assert f"inconsistent winding repaired ({len(holed[::3])} faces re-wound)" in messages
+    outward = s.points / np.linalg.norm(s.points, axis=1, keepdims=True)
+    assert (np.einsum("ij,ij->i", s.normals, outward) < -0.99).all()
+    # a Moebius band has one side: no winding makes every shared edge run opposite ways
+    n = 40
+    t = np.repeat(np.linspace(0, 2 * np.pi, n, endpoint=False), 2)
+    w = np.tile([-0.3, 0.3], n)
+    vertices = 0.05 * np.column_stack(
+        [
+            (1 + w * np.cos(t / 2)) * np.cos(t),
+            (1 + w * np.cos(t / 2)) * np.sin(t),
+            w * np.sin(t / 2),
+        ]
+    )
+    i = np.arange(n)
+    a, b = 2 * i, 2 * i + 1
+    c, d = 2 * ((i + 1) % n), 2 * ((i + 1) % n) + 1
+    c[-1], d[-1] = 1, 0  # the half twist: the last strip joins the first edge reversed
+    band = trimesh.Trimesh(
+        vertices, np.vstack([np.column_stack([a, b, c]), np.column_stack([b, d, c])]), process=False
+    )
+    with pytest.raises(icr.MeshError, match="winding cannot be made consistent"):
+        icr.load_surface(band)
+
+
 def test_not_watertight_mesh_works_with_a_warning():
     path = shared_mesh("robosuite/bottle.obj")
     with pytest.warns(icr.MeshWarning, match="not watertight"):
