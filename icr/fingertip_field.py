@@ -65,9 +65,6 @@ class ContactSets:
     table : icr.generator_table.GeneratorTable
         Wrenches spanning every contact wrench of a fingertip centred on each face and touching
         one of those features (:func:`feature_generator_table`).
-    samples : (f, 1 + s, 3) int
-        The features touched from each face's centroid and its inner samples, in that order
-        (what :func:`central_contact_sets` reuses).
     """
 
     touched: np.ndarray
@@ -75,7 +72,6 @@ class ContactSets:
     centroid_normals: np.ndarray
     features: np.ndarray | None = None
     table: object | None = None
-    samples: np.ndarray | None = None
 
     @property
     def generators(self) -> np.ndarray | None:
@@ -318,32 +314,22 @@ def contact_sets(
     feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
     feat_query = features_of(object_mesh, near, which)
     nf = len(faces)
-    samples = np.concatenate(
-        [feat_query[m : m + nf][:, None], feat_query[m + nf :].reshape(nf, -1, 3)], axis=1
+    features = _unique_rows(
+        np.concatenate(
+            [
+                feat_vertex[faces],
+                feat_query[inverse],
+                feat_query[m : m + nf][:, None],
+                feat_query[m + nf :].reshape(nf, -1, 3),
+            ],
+            axis=1,
+        )
     )
-    features = np.concatenate([feat_vertex[faces], feat_query[inverse], samples], axis=1)
-    cent = near[m : m + len(faces)]
-    return _finished(
-        object_mesh,
-        tri,
-        features,
-        cent,
-        coplanar=coplanar,
-        reference_point=reference_point,
-        torque_length=torque_length,
-        samples=samples,
-    )
-
-
-def _finished(
-    object_mesh, tri, features, cent, *, coplanar, reference_point, torque_length, samples=None
-) -> ContactSets:
-    """Contact sets from the features touched at each face's samples, ``(f, k, 3)``."""
-    features = _unique_rows(features)
     touched = _faces_around_rows(object_mesh, features)
     if coplanar:
         touched = _coplanar_ring(object_mesh, touched)
-    gap = cent - tri.mean(axis=1)
+    cent = near[m : m + len(faces)]
+    gap = cent - verts[faces].mean(axis=1)
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
     table = None
     if reference_point is not None:
@@ -354,58 +340,6 @@ def _finished(
         centroid_normals=normals,
         features=features,
         table=table,
-        samples=samples,
-    )
-
-
-CORE = 0.5
-"""The central part of a face whose contact sets :func:`central_contact_sets` gives: the face
-shrunk by this about its centroid (its central child after one midpoint split). Its corners
-and edge midpoints are then the whole face's inner samples (:data:`_INNER`), and its centroid
-the face's, so only its own inner samples are queried."""
-
-
-def central_contact_sets(
-    object_mesh,
-    whole: ContactSets,
-    tri,
-    *,
-    coplanar: bool = True,
-    reference_point=None,
-    torque_length: float = 1.0,
-) -> ContactSets:
-    """What a fingertip centred on the central part of each face touches (:data:`CORE`), the
-    whole face's contact sets ``whole`` (:func:`contact_sets`, with its default samples) given:
-    the core's corners, edge midpoints and centroid are samples of the whole face, and its
-    inner samples are queried. As :func:`contact_sets` on the shrunk faces, sample for sample.
-
-    Parameters
-    ----------
-    object_mesh : trimesh.Trimesh
-    whole : ContactSets
-        The whole faces' sets, with their ``samples``.
-    tri : (f, 3, 3) float, metres
-        The faces' corners.
-    """
-    tri = np.asarray(tri, dtype=float)
-    if whole.samples is None or whole.samples.shape[1] != 1 + len(_INNER):
-        raise ValueError("the whole faces' sets must carry their default samples")
-    centre = tri.mean(axis=1, keepdims=True)
-    core = centre + (tri - centre) * CORE
-    queries = np.einsum("sk,fkd->fsd", _INNER, core).reshape(-1, 3)
-    which, near = _closest_points(object_mesh, queries)
-    inner = features_of(object_mesh, near, which).reshape(len(tri), -1, 3)
-    # the whole face's inner samples, in _INNER's order: the core's corners 0, 1, 2, then the
-    # midpoints of its edges opposite corners 0, 1, 2
-    features = np.concatenate([whole.samples[:, 1:], whole.samples[:, :1], inner], axis=1)
-    return _finished(
-        object_mesh,
-        core,
-        features,
-        whole.centroid_contacts,
-        coplanar=coplanar,
-        reference_point=reference_point,
-        torque_length=torque_length,
     )
 
 

@@ -81,10 +81,10 @@ class ContactSurface:
         wrenches of the ``touched`` faces.
     core_generators : icr.generator_table.GeneratorTable or None
         Fingertip surfaces as built: the same for a fingertip centred on each face's central
-        quarter (:data:`icr.fingertip_field.CORE`), about where a grasp's finger sits once the
-        regions are certified; Algorithms 1 and 2 and the tolerance search compare grasps
-        with these (:meth:`estimate_generators`), the guarantee never. Faces split by
-        :meth:`subdivided` carry their whole sets here too. None: the whole faces'.
+        sixteenth (:data:`SEED_SHRINK`), where a grasp's finger sits once the regions are
+        certified; Algorithms 1 and 2 and the tolerance search compare grasps with these
+        (:meth:`estimate_generators`), the guarantee never. Faces split by :meth:`subdivided`
+        carry their whole sets here too. None: the whole faces'.
     units : str
         The unit of the file's coordinates (``mesh`` is in metres): ``"m"``, ``"cm"``, ...
     body : str or None
@@ -403,12 +403,25 @@ class ContactSurface:
             ``finger_radius`` out of range, or the surface is not the input mesh.
         """
         from .fingertip import fingertip_surface
-        from .fingertip_field import central_contact_sets, contact_sets
+        from .fingertip_field import contact_sets
 
         if self.kind not in ("mesh", "refined"):
             raise ParameterError(f"fingertips need the object's mesh; this surface is {self.kind}")
         tips = fingertip_surface(self.mesh, finger_radius, spacing=spacing)
-        # on the whole face, for the guarantee: regions grow over faces that certification
+        # what a fingertip centred on the central sixteenth of each face touches: the face
+        # that the grasp's finger keeps once regions are certified on faces split twice
+        tri = np.asarray(tips.vertices)[np.asarray(tips.faces)]
+        centre = tri.mean(axis=1, keepdims=True)
+        core = (centre + (tri - centre) * SEED_SHRINK).reshape(-1, 3)
+        sets = contact_sets(
+            self.mesh,
+            core,
+            np.arange(len(core)).reshape(-1, 3),
+            coplanar=False,
+            reference_point=self.reference_point,
+            torque_length=self.torque_length,
+        )
+        # and on the whole face, for the guarantee: regions grow over faces that certification
         # never splits (fitted zones reach past the split band), and a face admitted by its
         # core's sets alone was no guarantee for the rest of it (on spot, 8 mm fingertips,
         # fingertips centred on 3 of 14,200 region faces touched with wrenches reaching only
@@ -419,16 +432,6 @@ class ContactSurface:
             tips.faces,
             vertex_contacts=np.asarray(tips.vertex_contacts, dtype=float),
             vertex_contact_faces=np.asarray(tips.vertex_contact_faces, dtype=np.int64),
-            reference_point=self.reference_point,
-            torque_length=self.torque_length,
-        )
-        # and on each face's central part, where the grasp's finger sits once regions are
-        # certified on split faces: what the search compares grasps by
-        sets = central_contact_sets(
-            self.mesh,
-            whole,
-            np.asarray(tips.vertices)[np.asarray(tips.faces)],
-            coplanar=False,
             reference_point=self.reference_point,
             torque_length=self.torque_length,
         )
@@ -607,6 +610,11 @@ to 0.13, so a face whose contacts stray further spends most of any ``Q_r`` on it
 box with 8 mm fingertips (alpha 0.5, seed 0) Algorithm 2's optimum with no limit sat on the
 rounded edges and had no face guarantee (face quality -0.193); with 0.05 it has Q_r 0.042 and
 4.5 mm of tolerance (``scripts/tolerance_table.py``). Regions still grow over every face."""
+
+SEED_SHRINK = 0.25
+"""A face's central child after two midpoint splits is the face shrunk by this about its
+centroid: on fingertip surfaces the faces' contact sets are those of that core, since a
+grasp's finger sits there once the regions are certified (``refine_levels=2``)."""
 
 
 def _analysed(

@@ -13,13 +13,7 @@ from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
 import icr
-from icr.fingertip_field import (
-    CORE,
-    central_contact_sets,
-    contact_sets,
-    feature_faces,
-    features_of,
-)
+from icr.fingertip_field import contact_sets, feature_faces, features_of
 
 
 def _fingertip_surface(path, radius):
@@ -115,37 +109,6 @@ def test_box_sides_touch_their_own_face(box_surface):
     # the wrench of a face's centroid is the exact contact's: a normal of the box
     n = surface.wrenches[flat & surface.valid, :3]
     np.testing.assert_allclose(np.abs(n).max(axis=1), 1.0, atol=1e-9)
-
-
-def test_central_sets_are_those_of_the_shrunk_faces():
-    """The sets of each face's central part, built from the whole face's samples, are those
-    :func:`contact_sets` finds querying the shrunk faces afresh: the same features touched
-    (compared as sets per face), the same touched faces and the same generators."""
-    surface = _fingertip_surface(MODELS / "knight.obj", 0.0044)
-    obj = surface.base.mesh
-    faces = np.asarray(surface.mesh.faces)[np.flatnonzero(surface.valid)[::7]]
-    verts = np.asarray(surface.mesh.vertices)
-    tri = verts[faces]
-    frame = dict(reference_point=surface.reference_point, torque_length=surface.torque_length)
-    whole = contact_sets(obj, verts, faces, **frame)
-    got = central_contact_sets(obj, whole, tri, coplanar=False, **frame)
-    centre = tri.mean(axis=1, keepdims=True)
-    core = (centre + (tri - centre) * CORE).reshape(-1, 3)
-    fresh = contact_sets(obj, core, np.arange(len(core)).reshape(-1, 3), coplanar=False, **frame)
-
-    def as_sets(features):
-        return [{tuple(r) for r in f.tolist() if r[0] >= 0} for f in features]
-
-    assert as_sets(got.features) == as_sets(fresh.features)
-    assert np.array_equal(got.touched, fresh.touched)
-    np.testing.assert_allclose(got.centroid_contacts, fresh.centroid_contacts, atol=1e-15)
-    for k in range(len(faces)):  # the same wrenches, in any order
-        a, b = got.table.padded([k])[0], fresh.table.padded([k])[0]
-        assert {tuple(np.round(r, 12)) for r in a} == {tuple(np.round(r, 12)) for r in b}
-    narrower = [
-        len(a) < len(b) for a, b in zip(as_sets(got.features), as_sets(whole.features), strict=True)
-    ]
-    assert any(narrower)  # the central part touches less than its face
 
 
 def test_feature_generators_span_the_true_contacts():
