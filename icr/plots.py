@@ -185,11 +185,13 @@ def plot_tradeoff(rows, result: IcrResult, path):
         mm = [big * 1.05 if r[key] is None else r[key] * 1e3 for r in rows]
         ax.plot(q, mm, style, label=label)
     for r in rows:
-        ax.annotate(
-            f"{r['alpha']:g}",
+        source = r.get("tolerance_alpha", r["alpha"])
+        own = source == r["alpha"]
+        ax.annotate(  # a borrowed value below its point, clear of the label it shares
+            f"{r['alpha']:g}" if own else f"{r['alpha']:g} ({source:g}'s)",
             (r["min_quality"], (r["tolerance_m"] or 0) * 1e3),
             textcoords="offset points",
-            xytext=(4, 4),
+            xytext=(4, 4) if own else (4, -11),
             fontsize=7,
         )
     tip = result.finger_radius
@@ -198,7 +200,7 @@ def plot_tradeoff(rows, result: IcrResult, path):
         ylabel="positioning tolerance (mm)",
         title=f"{Path(result.mesh.get('path') or 'mesh').name}: tolerance against Q_r "
         + (f"(fingertips {tip * 1e3:.3g} mm)" if tip else "(point contacts)")
-        + "\nlabels: alpha",
+        + "\nlabels: alpha (a higher alpha's regions where wider)",
     )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)

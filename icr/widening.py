@@ -473,7 +473,9 @@ def tolerance_tradeoff(
     -------
     rows : list of dict
         ``alpha, min_quality, quality_tolerance_m, tolerance_m, seconds`` (tolerances None
-        when unbounded).
+        when unbounded), and ``quality_tolerance_alpha``, ``tolerance_alpha``: whose regions
+        give each tolerance (:func:`_never_narrower`): a row's own alpha, or a higher one
+        whose regions were wider.
     """
     surface = pipeline.searched if pipeline.searched is not None else pipeline.surface
     grasp = pipeline.optimization.grasp
@@ -529,7 +531,30 @@ def tolerance_tradeoff(
                 "seconds": time.perf_counter() - t0,
             }
         )
-    return rows
+    return _never_narrower(rows)
+
+
+def _never_narrower(rows):
+    """The rows with each tolerance at least that of every row of higher ``Q_r``: regions that
+    guarantee a quality guarantee every lower one, so the regions found at a higher alpha are
+    regions for a lower one too. Each search finds its own grasp, and one at a lower alpha
+    may end narrower (the YCB mug, 8 mm fingertips, quick effort: 4.46 mm at alpha 0.1 and
+    3.32 at 0.05); a trade-off narrowing as less is asked of it misstates what the object
+    allows. ``*_alpha`` names the alpha whose regions give the row's value."""
+    order = sorted(range(len(rows)), key=lambda i: -rows[i]["min_quality"])
+    out = [dict(r) for r in rows]
+    for key, named in (
+        ("quality_tolerance_m", "quality_tolerance_alpha"),
+        ("tolerance_m", "tolerance_alpha"),
+    ):
+        best, source = -np.inf, None
+        for i in order:
+            own = np.inf if out[i][key] is None else out[i][key]
+            if own >= best:
+                best, source = own, out[i]["alpha"]
+            out[i][key] = None if not np.isfinite(best) else float(best)
+            out[i][named] = source
+    return out
 
 
 @dataclass(frozen=True)

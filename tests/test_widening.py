@@ -12,7 +12,13 @@ from conftest import MODELS
 from reference import quality_qhull
 
 import icr
-from icr.widening import certify_regions, linear_tolerance, score_grasp, tolerance_tradeoff
+from icr.widening import (
+    _never_narrower,
+    certify_regions,
+    linear_tolerance,
+    score_grasp,
+    tolerance_tradeoff,
+)
 
 # qhull's facet offsets on order-one wrenches carry ~1e-15 rounding: far below any Q_r here
 QHULL_SLACK = 1e-12
@@ -311,3 +317,34 @@ def test_fingertips_within_the_tolerance_never_touch_each_other(knight_fingertip
         for b in near[i + 1 :]
     )
     assert least >= 2 * r, (least, 2 * r)
+
+
+def test_tradeoff_never_narrows_as_less_quality_is_asked():
+    """Regions guaranteeing a quality guarantee any lower one: a row takes a higher alpha's
+    tolerance where its own search found narrower regions, names whose they are, and keeps its
+    own otherwise; unbounded (None) is the widest. Rows as measured on the YCB mug (8 mm
+    fingertips, quick effort), in the order given."""
+    rows = [
+        {"alpha": a, "min_quality": 0.1175 * a, "quality_tolerance_m": q, "tolerance_m": t}
+        for a, q, t in [
+            (0.5, 1.66e-3, 1.99e-3),
+            (0.05, 2.33e-3, 3.32e-3),
+            (0.1, 2.29e-3, 4.46e-3),
+            (0.3, 1.96e-3, None),
+            (0.2, 2.10e-3, 2.72e-3),
+        ]
+    ]
+    out = _never_narrower(rows)
+    assert [r["alpha"] for r in out] == [0.5, 0.05, 0.1, 0.3, 0.2]
+    assert rows[1]["tolerance_m"] == 3.32e-3  # the input rows are left as they were
+    assert [r["tolerance_m"] for r in out] == [1.99e-3, None, None, None, None]
+    assert [r["tolerance_alpha"] for r in out] == [0.5, 0.3, 0.3, 0.3, 0.3]
+    assert [r["quality_tolerance_m"] for r in out] == [1.66e-3, 2.33e-3, 2.29e-3, 1.96e-3, 2.1e-3]
+    assert [r["quality_tolerance_alpha"] for r in out] == [0.5, 0.05, 0.1, 0.3, 0.2]
+    bounded = _never_narrower([r for r in rows if r["tolerance_m"] is not None])
+    assert [(r["alpha"], r["tolerance_m"], r["tolerance_alpha"]) for r in bounded] == [
+        (0.5, 1.99e-3, 0.5),
+        (0.05, 4.46e-3, 0.1),
+        (0.1, 4.46e-3, 0.1),
+        (0.2, 2.72e-3, 0.2),
+    ]

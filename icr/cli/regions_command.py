@@ -88,10 +88,25 @@ def _write_tradeoff(p, out: Path, args):
         "| alpha | Q_r | tolerance, objective quality (mm) | tolerance, objective tolerance (mm) |",
         "|---|---|---|---|",
     ]
+    borrowed = False
+
+    def cell(row, objective):  # the tolerance, and whose regions give it
+        nonlocal borrowed
+        value, source = row[f"{objective}_m"], row[f"{objective}_alpha"]
+        if source == row["alpha"]:
+            return mm(value)
+        borrowed = True
+        return f"{mm(value)} (alpha {source:g}'s regions)"
+
     for row in rows:
         table.append(
             f"| {row['alpha']:g} | {row['min_quality']:.4g} | "
-            f"{mm(row['quality_tolerance_m'])} | {mm(row['tolerance_m'])} |"
+            f"{cell(row, 'quality_tolerance')} | {cell(row, 'tolerance')} |"
+        )
+    if borrowed:
+        table.append(
+            "\nregions that guarantee a higher Q_r guarantee every lower one: where a higher "
+            "alpha's were wider, the row gives them"
         )
     md = out.with_name(out.stem + "-tradeoff.md")
     md.write_text("\n".join(table) + "\n")
