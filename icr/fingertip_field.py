@@ -207,7 +207,7 @@ def _per_mesh(object_mesh, build):
     return tables[build]
 
 
-def _closest_points(object_mesh, points):
+def closest_points(object_mesh, points):
     """The object face nearest each point and the nearest point on it, ``(faces, points)``,
     from one libigl AABB tree per mesh (building it took 35-40 ms of every query on the
     44k-face refined mug, 30 times per certification)."""
@@ -303,13 +303,13 @@ def contact_sets(
     faces = np.asarray(faces, dtype=np.int64)
     if vertex_contacts is None:  # only the vertices of the given faces
         used, local = np.unique(faces, return_inverse=True)
-        vertex_contact_faces, vertex_contacts = _closest_points(object_mesh, verts[used])
+        vertex_contact_faces, vertex_contacts = closest_points(object_mesh, verts[used])
         verts, faces = verts[used], local.reshape(faces.shape)
     unique, inverse = unique_edges(faces, len(verts))
     tri = verts[faces]
     inner_points = np.einsum("sk,fkd->fsd", inner, tri).reshape(-1, 3)
     queries = np.vstack([verts[unique].mean(axis=1), tri.mean(axis=1), inner_points])
-    which, near = _closest_points(object_mesh, queries)
+    which, near = closest_points(object_mesh, queries)
     m = len(unique)
     feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
     feat_query = features_of(object_mesh, near, which)

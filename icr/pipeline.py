@@ -14,6 +14,7 @@ from .fingertip import check_finger_radius
 from .grasp import as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .optimize import OptimizationResult, optimize_grasp
+from .positioning import aim_contacts
 from .regions import Regions, compute_regions
 from .result import IcrResult
 from .search import SearchResult, find_force_closure_grasp
@@ -294,6 +295,7 @@ def run_pipeline(
         )
         or None,
         analysed=surface if surface.kind != "mesh" else None,
+        aim_contacts=None if aims is None else aim_contacts(surface, aims),
     )
     return Pipeline(surface, search, opt, final, result, widening, searched)
 

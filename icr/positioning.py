@@ -104,6 +104,42 @@ class AimPoints:
         }
 
 
+def aim_contacts(surface, aims: AimPoints) -> tuple[dict, ...]:
+    """Where each finger aimed at its aim point touches the object, and the direction it
+    pushes: ``{"point", "normal", "centre": (x, y, z), "face": int}`` per finger, metres.
+
+    With fingertips the aim point ``x`` is the fingertip's centre: it touches the object at
+    its nearest point ``p`` (libigl, exact), pushing along ``n = (p - x) / |p - x|``, on
+    object face ``face`` (the faces ``contact_patches`` index); ``centre = p - r n`` is where
+    the centre is when the sphere touches there, ``x`` moved along ``n``: the analysed faces
+    are chords of the curved surface of centres, so ``x`` may lie inside it (by 0.28 mm, 3.5 %
+    of the radius, at an aim point on the box's rounded edge, 8 mm fingertips). With point
+    contacts the aim point is the contact and the centre, ``n`` its face's inward normal and
+    ``face`` that face of the analysed surface.
+    """
+    points = np.asarray(aims.points, dtype=float).reshape(-1, 3)
+    if surface.kind == "fingertip":
+        from .fingertip_field import closest_points
+
+        faces, near = closest_points(surface.base.mesh, points)
+        gap = near - points
+        normals = gap / np.linalg.norm(gap, axis=1, keepdims=True)
+        centres = near - float(surface.finger_radius) * normals
+    else:
+        faces = np.asarray(aims.faces, dtype=np.int64)
+        near, normals = points, np.asarray(surface.normals, dtype=float)[faces]
+        centres = points
+    return tuple(
+        {
+            "point": tuple(float(x) for x in p),
+            "normal": tuple(float(x) for x in n),
+            "centre": tuple(float(x) for x in c),
+            "face": int(f),
+        }
+        for p, n, c, f in zip(near, normals, centres, faces, strict=True)
+    )
+
+
 def _segment_distances(x, a, b) -> np.ndarray:
     """Distances from points ``x`` to segments ``a``-``b``, all ``(..., 3)`` broadcast
     together, ``(...)``."""

@@ -82,6 +82,10 @@ class IcrResult:
         any point ``x`` of region ``i``'s faces touches the object at its nearest point ``p``
         (on one of these faces), and the wrench ``(n, (x - c) x n / lambda)`` with
         ``n = (p - x) / |p - x|`` lies in zone ``i``.
+    aim_contacts : tuple of dict or None
+        With face coverage, per finger: where a finger aimed at its aim point touches the
+        object, the direction it pushes, and where its centre is then,
+        ``{"point", "normal", "centre", "face"}`` (:func:`icr.positioning.aim_contacts`).
     zone_normals : tuple or None
         The zone of each region: ``zone_normals[i]`` is a list of unit normals ``a`` (6 floats
         each), and every contact wrench ``w`` of region ``i`` has ``a . w >= min_quality``
@@ -116,6 +120,7 @@ class IcrResult:
     optimal_grasp: Grasp | None = None
     contact_patches: tuple | None = None
     zone_normals: tuple | None = None
+    aim_contacts: tuple | None = None
     analysed: object | None = field(default=None, compare=False, repr=False)
 
     @property
@@ -168,6 +173,11 @@ class IcrResult:
                 d[key] = [list(r) for r in getattr(self, key)]
         if self.zone_normals is not None:
             d["zone_normals"] = [[list(a) for a in z] for z in self.zone_normals]
+        if self.aim_contacts is not None:
+            d["aim_contacts"] = [
+                {**{k: list(c[k]) for k in ("point", "normal", "centre")}, "face": c["face"]}
+                for c in self.aim_contacts
+            ]
         d["warnings"] = list(self.warnings)
         d["summary"] = {
             "improvement_factor": self.improvement_factor,
@@ -294,6 +304,15 @@ def load_result(path) -> IcrResult:
             zone_normals=None
             if d.get("zone_normals") is None
             else tuple(tuple(tuple(float(x) for x in a) for a in z) for z in d["zone_normals"]),
+            aim_contacts=None
+            if d.get("aim_contacts") is None
+            else tuple(
+                {
+                    **{k: tuple(float(x) for x in c[k]) for k in ("point", "normal", "centre")},
+                    "face": int(c["face"]),
+                }
+                for c in d["aim_contacts"]
+            ),
         )
     except (TypeError, KeyError, ValueError) as exc:
         raise ResultFileError(f"{path} has a malformed field ({exc})") from None

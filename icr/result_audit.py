@@ -309,11 +309,56 @@ def _check_aims(result, surface, path) -> float | None:
             )
         if rad is not None and rad < 0:
             _fail(path, f"finger {i}'s tolerance radius is negative")
+    _check_aim_contacts(result, surface, path)
     finite = [r for r in radii if r is not None]
     low = tol.get("min_m")
     if finite and low is not None and not math.isclose(low, min(finite), rel_tol=1e-12):
         _fail(path, f"tolerance min_m {low!r} is not the smallest radius {min(finite)!r}")
     return min(measured) if measured else None
+
+
+def _check_aim_contacts(result, surface, path) -> None:
+    """Each finger aimed at its aim point touches the object where ``aim_contacts`` says,
+    pushing along its normal, its centre then at ``point - r normal``: with fingertips at the
+    aim point's nearest object point (no nearer one, to 1e-9 of the object's size) along the
+    unit vector towards it, on the face named; with point contacts at the aim point itself,
+    along its face's inward normal."""
+    contacts = result.aim_contacts
+    if contacts is None:
+        return
+    if len(contacts) != len(result.aim_points):
+        _fail(path, "the aim contacts are not one per aim point")
+    aims = np.asarray(result.aim_points, dtype=float)
+    point = np.array([c["point"] for c in contacts], dtype=float)
+    normal = np.array([c["normal"] for c in contacts], dtype=float)
+    face = np.array([c["face"] for c in contacts], dtype=np.int64)
+    centre = np.array([c["centre"] for c in contacts], dtype=float)
+    import trimesh
+
+    tips = surface.kind == "fingertip"
+    touched = surface.base.mesh if tips else surface.mesh  # the faces "face" indexes
+    tri = np.asarray(touched.vertices, dtype=float)[np.asarray(touched.faces)]
+    size = float(np.linalg.norm(np.ptp(tri.reshape(-1, 3), axis=0)))
+    if (face < 0).any() or (face >= len(tri)).any():
+        _fail(path, "an aim contact names no face of the surface the fingers touch")
+    off_face = np.linalg.norm(trimesh.triangles.closest_point(tri[face], point) - point, axis=1)
+    if tips:
+        gap = _Wrenches(surface).distances(aims)  # to the nearest object point
+        expected = (point - aims) / np.linalg.norm(point - aims, axis=1, keepdims=True)
+        farther = np.linalg.norm(point - aims, axis=1) > gap + 1e-9 * size
+    else:
+        expected = surface.normals[face]
+        farther = np.linalg.norm(point - aims, axis=1) > 0
+    touching = point - float(result.finger_radius) * normal  # the centre when it touches there
+    bad = (
+        (off_face > 1e-9 * size)
+        | farther
+        | (np.linalg.norm(normal - expected, axis=1) > 1e-9)
+        | (np.linalg.norm(centre - touching, axis=1) > 1e-9 * size)
+    )
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        _fail(path, f"aim contact {i} is not where a finger aimed at aim point {i} touches")
 
 
 def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:

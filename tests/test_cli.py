@@ -358,13 +358,17 @@ def test_the_tolerance_line_says_when_the_fingertips_clearance_bounds_it():
     def line(apart):
         tol = {"radii_m": [0.003, 0.004], "min_m": min(0.003, apart), "apart_m": apart}
         r = SimpleNamespace(
-            tolerance=tol, finger_radius=0.008, aim_points=[(0, 0, 0), (0.018, 0, 0)]
+            tolerance=tol,
+            finger_radius=0.008,
+            aim_points=[(0, 0, 0), (0.018, 0, 0)],
+            aim_contacts=[{"normal": (1.0, -1e-9, 0.0)}, {"normal": (-0.6, 0.8, 0.0)}],
         )
         return tolerance_line(r)
 
     text = line(0.001)
     assert "may miss by up to 1 mm" in text and "two aim points are 18 mm apart" in text
-    assert "stays in its region within 3 mm" in text
+    assert "push along (1.00, 0.00, 0.00), stays in its region within 3 mm" in text
+    assert "push along (-0.60, 0.80, 0.00)" in text
     assert "closer than the fingertips' diameter, 16 mm" in line(0.0)
     assert "touch each other" not in line(0.005)  # the regions bound it: nothing to add
 

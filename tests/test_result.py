@@ -78,6 +78,22 @@ def test_refined_surface_from_files_knows_each_pieces_input_face(saved):
     np.testing.assert_array_equal(src[inner], built.source_faces[inner])
 
 
+def test_point_contacts_are_aimed_where_they_touch(saved):
+    """With point contacts each finger touches at its aim point, on a face of its region
+    that holds it, pushing along that face's inward normal (outward in the file)."""
+    _, path = saved
+    d = json.loads(path.read_text())
+    analysed = trimesh.load(path.parent / d["surface"]["path"], force="mesh")
+    for aim, region, contact in zip(d["aim_points"], d["regions"], d["aim_contacts"], strict=True):
+        assert contact["point"] == aim == contact["centre"]
+        assert contact["face"] in region
+        on = trimesh.triangles.closest_point(analysed.triangles[[contact["face"]]], [aim])
+        assert np.linalg.norm(on - aim) < 1e-12
+        np.testing.assert_allclose(
+            contact["normal"], -analysed.face_normals[contact["face"]], atol=1e-12
+        )
+
+
 def test_checkable_without_the_library(saved):
     """Rebuild the wrenches from the file and the mesh with trimesh and qhull only."""
     _, path = saved
@@ -206,6 +222,25 @@ def test_fingertip_result_checkable_from_its_files(tmp_path, objective):
     rng = np.random.default_rng(0)
     worst = np.inf
     triangles = mesh.triangles
+    # a finger aimed at each aim point touches the object at its nearest point (brute force
+    # over every object triangle), on the face named, pushing along the unit vector to it
+    assert len(d["aim_contacts"]) == len(d["aim_points"])
+    for aim, contact in zip(d["aim_points"], d["aim_contacts"], strict=True):
+        near = trimesh.triangles.closest_point(triangles, np.tile(aim, (len(triangles), 1)))
+        gap = np.linalg.norm(near - aim, axis=1)
+        k = int(np.argmin(gap))
+        np.testing.assert_allclose(contact["point"], near[k], atol=1e-12)
+        assert gap[contact["face"]] <= gap[k] + 1e-12  # the named face holds that point
+        n = (near[k] - np.asarray(aim)) / gap[k]
+        np.testing.assert_allclose(contact["normal"], n, atol=1e-12)
+        # the centre touching there is the aim point moved along the normal; the analysed faces
+        # are chords of the curved surface of centres, on the convex box inside it by at most
+        # h^2 / (8 r) for faces of edges up to h
+        np.testing.assert_allclose(contact["centre"], near[k] - 0.008 * n, atol=1e-12)
+        moved = np.asarray(contact["centre"]) - aim
+        assert np.linalg.norm(np.cross(moved, n)) < 1e-12
+        h = analysed.edges_unique_length.max()
+        assert 0.008 - h**2 / (8 * 0.008) <= gap[k] <= 0.008 * (1 + 1e-9)
     for trial in range(40):
         w = []
         for region, patch in zip(d["regions"], d["contact_patches"], strict=True):
@@ -276,6 +311,16 @@ def test_audit_accepts_a_result_and_refuses_edited_copies(tmp_path):
         "quality": (lambda d: d["grasp"].__setitem__("quality", 0.5), "grasp's quality"),
         "tip": (lambda d: d["surface"].__setitem__("finger_radius_m", 0.016), "fingertip radius"),
         "summary": (lambda d: d["summary"].__setitem__("n_grasps", 10**40), "n_grasps"),
+        "push": (
+            lambda d: d["aim_contacts"][3].__setitem__("normal", [0.0, 0.0, 1.0]),
+            "aim contact 3",
+        ),
+        "touch": (
+            lambda d: d["aim_contacts"][4].__setitem__(
+                "point", [x + 0.002 for x in d["aim_contacts"][4]["point"]]
+            ),
+            "aim contact 4",
+        ),
     }
 
     # every zone turned inside out: still a positively spanning fan (so the zones still imply

@@ -193,10 +193,15 @@ def tolerance_line(r) -> str:
             else "            (fingertips aimed at two of these points touch each other: they "
             f"are closer than the fingertips' diameter, {across * 1e3:.3g} mm)"
         )
+    contacts = r.aim_contacts or ()
     for i, (p, rad) in enumerate(zip(r.aim_points or (), radii, strict=False)):
         far = "unbounded" if rad is None else f"{rad * 1e3:.3g} mm"
         xyz = ", ".join(f"{x * 1e3:.1f}" for x in p)
-        lines.append(f"  finger {i}  aim ({xyz}) mm, stays in its region within {far}")
+        push = ""
+        if i < len(contacts):  # the direction the finger pushes in, into the object
+            along = ", ".join(f"{round(x, 2) + 0.0:.2f}" for x in contacts[i]["normal"])  # no -0
+            push = f", push along ({along})"
+        lines.append(f"  finger {i}  aim ({xyz}) mm{push}, stays in its region within {far}")
     return "\n".join(lines)
 
 
