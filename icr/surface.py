@@ -698,17 +698,20 @@ def _checked_mesh(raw: trimesh.Trimesh, where: str) -> trimesh.Trimesh:
 
 def _consistent_winding(mesh: trimesh.Trimesh) -> tuple[np.ndarray, int]:
     """Faces re-wound so that every shared edge runs opposite ways in its two faces, patch by
-    patch (libigl's ``bfs_orient``; face order kept, the global orientation settled later by
-    the volume's sign or :func:`closedness`), and how many faces disagreed with the rest of
-    their patch."""
+    patch as most of its faces were (libigl's ``bfs_orient``; face order kept, the global
+    orientation settled later by the volume's sign or :func:`closedness`), and how many faces
+    were re-wound."""
     import igl
 
     faces = np.asarray(mesh.faces, dtype=np.int64)
     oriented, patch = igl.bfs_orient(faces)
     oriented, patch = np.asarray(oriented, dtype=np.int64), np.asarray(patch, dtype=np.int64)
-    # counted against each patch's majority: the global orientation is chosen afterwards
+    # each patch as most of its faces were wound (the search starts from any face): the faces
+    # re-wound are the fewer, and an inside-out mesh is one most of whose faces were
     turned = np.bincount(patch, weights=_reversed_faces(faces, oriented))
     size = np.bincount(patch)
+    back = (2 * turned > size)[patch]
+    oriented[back] = oriented[back][:, ::-1]
     return oriented, int(np.minimum(turned, size - turned).sum())
 
 

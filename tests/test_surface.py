@@ -125,6 +125,7 @@ def test_open_mesh_with_inconsistent_winding_is_repaired_and_a_one_sided_one_ref
         s = icr.load_surface(bad)
     messages = " ".join(str(w.message) for w in caught)
     assert f"inconsistent winding repaired ({len(holed[::3])} faces re-wound)" in messages
+    assert "inside out" not in messages  # most of its faces were wound outward
     outward = s.points / np.linalg.norm(s.points, axis=1, keepdims=True)
     assert (np.einsum("ij,ij->i", s.normals, outward) < -0.99).all()
     # a Moebius band has one side: no winding makes every shared edge run opposite ways
