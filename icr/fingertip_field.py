@@ -34,6 +34,7 @@ random points of random faces, that the feature touched lies among the faces rec
 
 from __future__ import annotations
 
+import threading
 import weakref
 from dataclasses import dataclass
 
@@ -196,15 +197,17 @@ _INNER = (
 
 
 _PER_MESH = weakref.WeakKeyDictionary()
+_PER_MESH_LOCK = threading.RLock()  # the certification splits faces in two threads at once
 
 
 def _per_mesh(object_mesh, build):
     """``build(object_mesh)``, computed once per mesh object (the object's tables are asked
-    for at every split of faces)."""
-    tables = _PER_MESH.setdefault(object_mesh, {})
-    if build not in tables:
-        tables[build] = build(object_mesh)
-    return tables[build]
+    for at every split of faces), by one thread while any other asking waits."""
+    with _PER_MESH_LOCK:
+        tables = _PER_MESH.setdefault(object_mesh, {})
+        if build not in tables:
+            tables[build] = build(object_mesh)
+        return tables[build]
 
 
 def closest_points(object_mesh, points):

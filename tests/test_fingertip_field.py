@@ -321,3 +321,32 @@ def test_generator_table_blocks_read_as_one_concatenated_table():
         np.testing.assert_array_equal(
             table.face(f), flat[table.start[f] : table.start[f] + table.count[f]]
         )
+
+
+def test_each_mesh_table_is_built_once_when_threads_ask_at_once():
+    """The certification measures grasps in two threads, and both ask for the object's tables
+    (:func:`icr.fingertip_field._per_mesh`): a table is built by one thread while the others
+    wait, and all get that one (without the lock, eight threads asking at once built it
+    several times, each getting its own)."""
+    import threading
+    import time
+
+    from icr.fingertip_field import _per_mesh
+
+    mesh = trimesh.creation.box((0.05, 0.06, 0.07))
+    builds = []
+
+    def slow_table(m):
+        builds.append(threading.get_ident())
+        time.sleep(0.05)  # long enough for every thread to ask before the first is done
+        return object()
+
+    got = []
+    threads = [
+        threading.Thread(target=lambda: got.append(_per_mesh(mesh, slow_table))) for _ in range(8)
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert len(builds) == 1 and len(got) == 8 and all(g is got[0] for g in got)
