@@ -72,6 +72,9 @@ class AuditReport:
     zones_shown : str or None
         How the zone normals were shown to imply the guarantee (:func:`check_zones`):
         ``"fan"`` or ``"hull"``; None when the file has no zones.
+    aims_checked : int
+        The fingers whose ``aim_contacts`` (contact point, push direction, touching centre)
+        were checked against the aim points (0 when the file has none).
     """
 
     grasp_quality: float
@@ -82,6 +85,7 @@ class AuditReport:
     zone_lowest: float | None = None
     finger_radius_m: float = 0.0
     zones_shown: str | None = None
+    aims_checked: int = 0
 
     @property
     def holds(self) -> bool:
@@ -415,4 +419,5 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
         zone_lowest=None if zones is None or not samples else zone_lowest,
         finger_radius_m=float(result.finger_radius),
         zones_shown=shown,
+        aims_checked=len(result.aim_contacts or ()),  # by check_consistency, or it raised
     )

@@ -338,6 +338,10 @@ def test_validate_reads_a_fingertip_result_from_its_files(tmp_path, capsys):
     code, stdout, err = _run(["check", result, "--samples", "50"], capsys)
     assert code == 0, err
     assert "guarantee   holds" in stdout and "re-measured about the aim points" in stdout
+    assert (
+        "aims        7 fingers' contact points and push directions agree with the object's"
+        in stdout
+    )
     # an edited claim is refused in one line, by check and by validate, before any physics
     d = json.loads(result.read_text())
     d["min_quality"] *= 2

@@ -41,6 +41,12 @@ def run(args) -> int:
             f"tolerance   re-measured about the aim points: each finger stays in its region "
             f"within {mm(report.tolerance_m)} mm ({tip})"
         )
+    if report.aims_checked:
+        touch = "the object's nearest points" if report.finger_radius_m > 0 else "their faces"
+        print(
+            f"aims        {report.aims_checked} fingers' contact points and push directions "
+            f"agree with {touch}"
+        )
     verdict = "holds" if report.holds else "FAILS"
     print(
         f"guarantee   {verdict}: lowest quality {report.lowest:.6g} among {report.samples} "
