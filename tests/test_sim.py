@@ -489,6 +489,32 @@ def test_weakest_direction_of_force_closure_meets_the_nearest_facet():
     np.testing.assert_allclose((w @ -u).max(), facets.quality, rtol=1e-9)
 
 
+def test_the_aim_grasp_touches_where_the_result_says(knight_surface):
+    """With fingertips the simulated aim grasp finds its contacts with coal; the result's
+    ``aim_contacts`` were found with libigl: the same points (to 1e-9 of the fingertip radius)
+    and normals, on faces that hold them, and coal finds a fingertip centred at each
+    ``centre`` touching there (gap under 1e-9 m)."""
+    result = icr.compute_icr(
+        MODELS / "knight.obj", alpha=0.5, coverage="face", finger_radius=0.0044, seed=0
+    )
+    analysed = result.analysed
+    prox = sim.ObjectProximity(analysed.physical.mesh)
+    (aimed,) = sim.sample_region_grasps(analysed, result, 1, rng=0, proximity=prox)
+    contacts = result.aim_contacts
+    point = np.array([c["point"] for c in contacts])
+    normal = np.array([c["normal"] for c in contacts])
+    np.testing.assert_allclose(aimed.points, point, atol=1e-9 * 0.0044)
+    np.testing.assert_allclose(aimed.normals, normal, atol=1e-9)
+    # the faces each names hold the point (two may, at an edge of the object)
+    triangles = analysed.physical.mesh.triangles
+    for faces in ([c["face"] for c in contacts], aimed.faces):
+        on = trimesh.triangles.closest_point(triangles[np.asarray(faces)], point)
+        assert np.linalg.norm(on - point, axis=1).max() < 1e-12
+    for c in contacts:
+        gap, near, _, _ = prox.sphere_distance(c["centre"], 0.0044)
+        assert abs(gap) < 1e-9 and np.linalg.norm(near - c["point"]) < 1e-9
+
+
 def test_the_first_sampled_grasp_is_aimed_at_the_aim_points():
     result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, coverage="face", seed=1)
     surface = icr.load_analysed_surface(result)
