@@ -20,6 +20,7 @@ from .grasp import Grasp
 
 SCHEMA = "icr-result/2"
 SCHEMAS = ("icr-result/1", "icr-result/2")
+AIM_VECTORS = ("point", "normal", "centre")  # each aim contact's vectors, beside its "face"
 
 
 @dataclass(frozen=True)
@@ -175,7 +176,7 @@ class IcrResult:
             d["zone_normals"] = [[list(a) for a in z] for z in self.zone_normals]
         if self.aim_contacts is not None:
             d["aim_contacts"] = [
-                {**{k: list(c[k]) for k in ("point", "normal", "centre")}, "face": c["face"]}
+                {**{k: list(c[k]) for k in AIM_VECTORS}, "face": c["face"]}
                 for c in self.aim_contacts
             ]
         d["warnings"] = list(self.warnings)
@@ -308,7 +309,7 @@ def load_result(path) -> IcrResult:
             if d.get("aim_contacts") is None
             else tuple(
                 {
-                    **{k: tuple(float(x) for x in c[k]) for k in ("point", "normal", "centre")},
+                    **{k: tuple(float(x) for x in c[k]) for k in AIM_VECTORS},
                     "face": int(c["face"]),
                 }
                 for c in d["aim_contacts"]

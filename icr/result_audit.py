@@ -347,7 +347,10 @@ def _check_aim_contacts(result, surface, path) -> None:
         _fail(path, "an aim contact names no face of the surface the fingers touch")
     off_face = np.linalg.norm(trimesh.triangles.closest_point(tri[face], point) - point, axis=1)
     if tips:
-        gap = _Wrenches(surface).distances(aims)  # to the nearest object point
+        from .fingertip_field import closest_points  # the object's tree, built once
+
+        _, nearest = closest_points(touched, aims)
+        gap = np.linalg.norm(nearest - aims, axis=1)  # to the nearest object point
         expected = (point - aims) / np.linalg.norm(point - aims, axis=1, keepdims=True)
         farther = np.linalg.norm(point - aims, axis=1) > gap + 1e-9 * size
     else:
