@@ -6,7 +6,13 @@ replaceable points (those on every critical facet) and the candidates (points be
 w.r.t. hyperplanes through it parallel to the critical ones); pair each candidate with the closest
 replaceable point and move to the first candidate, in random order, that brings the centroid
 closer to the origin, else to the one that brings it closest. Grasps already visited are never
-revisited. Effort is bounded: a restart after a dead end, an error after ``max_iterations``.
+revisited. Effort is bounded: a restart after a dead end or after :data:`_STALL` replacements
+that bring the centroid no 1 % nearer the origin, an error after ``max_iterations``.
+
+A random start is seven distinct faces whose wrenches span R^6. Where random draws rarely give
+one (a thin plate with fingertips: most usable faces are on its two flat sides, whose wrenches
+span three dimensions), it is built one face at a time (:func:`_spanning_start`); where no
+seven usable faces span R^6, the object has no force-closure grasp on them, and the error says so.
 
 More than seven fingers: a seven-finger force-closure grasp plus random distinct faces is force
 closure (the hull only grows), and Algorithm 2 then improves all of them.
@@ -26,7 +32,14 @@ from .quality import grasp_quality, simplex_facets, simplex_inverse
 from .surface import ContactSurface
 from .symmetry import describe_direction
 
-_START_ATTEMPTS = 1000
+_START_ATTEMPTS = 100  # random draws before a start is built (at most 5 were needed on the 14
+# bundled and shared meshes, with point contacts and with 8 mm fingertips, seeds 0-9)
+_SPAN_POOL = 512  # faces in random order among which each next face of a built start is chosen
+_SPAN_RESIDUAL = 1e-6  # ... spanning a new direction by at least this fraction of the spread
+_STALL = 100  # replacements without a centroid 1 % nearer the origin before a restart (seeds
+# 0-9 needed at most 30 replacements in all on the 14 bundled and shared meshes, and found the
+# same grasps with it; the robosuite bottle with point contacts, seed 7, crept towards the
+# origin for 5,000, 0.0322 away at the nearest, and gave up: with it, 121 and one restart)
 
 
 @dataclass(frozen=True)
@@ -84,7 +97,8 @@ def _check_small_surface(surface, tolerances):
     if not np.any(simplex_qualities(surface.wrenches[grasps], tolerances) > 0):
         raise NoForceClosureError(
             f"none of the {len(grasps)} seven-face grasps of this {len(cand)}-face mesh is force "
-            "closure (checked exhaustively); give a finer mesh"
+            "closure (checked exhaustively); give a finer mesh, or use face coverage (--coverage "
+            "face), which refines large faces"
         )
 
 
@@ -94,10 +108,39 @@ def _random_start(rng, candidates, n, wrenches, tolerances):
         inv = simplex_inverse(wrenches[faces], tolerances)
         if inv is not None:
             return faces, inv
-    raise NoForceClosureError(
-        f"{_START_ATTEMPTS} random sets of {n} faces all had wrenches spanning less than R^6; "
-        "the object admits no frictionless force-closure grasp"
-    )
+    return _spanning_start(rng, candidates, wrenches, tolerances)
+
+
+def _spanning_start(rng, candidates, wrenches, tolerances):
+    """Seven faces whose wrenches span R^6 (affinely), chosen one at a time: a random first
+    face, then among :data:`_SPAN_POOL` further faces in random order (among all of them if
+    none of those will do) the one whose wrench lies farthest from the affine span of those
+    chosen. Raises :class:`NoForceClosureError` when the candidates' wrenches span less."""
+    order = rng.permutation(np.asarray(candidates))
+    w = wrenches[order]
+    d = w - w[0]
+    spread = float(np.linalg.norm(d, axis=1).max())
+    chosen, basis = [0], np.zeros((0, 6))
+    for _ in range(6):
+        r = d - (d @ basis.T) @ basis
+        size = np.linalg.norm(r, axis=1)
+        k = int(np.argmax(size[:_SPAN_POOL]))
+        if not size[k] > _SPAN_RESIDUAL * spread:
+            k = int(np.argmax(size))
+        if not size[k] > _SPAN_RESIDUAL * spread:
+            break
+        chosen.append(k)
+        basis = np.vstack([basis, r[k] / size[k]])
+    faces = order[chosen]
+    inv = simplex_inverse(wrenches[faces], tolerances) if len(chosen) == 7 else None
+    if inv is None:
+        sv = np.linalg.svd(w - w.mean(axis=0), compute_uv=False)
+        rank = int((sv > _SPAN_RESIDUAL * max(sv[0], 1e-300)).sum())
+        raise NoForceClosureError(
+            f"the wrenches of the {len(order)} usable faces span only {rank} of the 6 "
+            "dimensions of force and torque, so no frictionless grasp of them is force closure"
+        )
+    return faces, inv
 
 
 def _first_unvisited(faces, rpos, pool_faces, new_dist, pivot, dist, visited, order):
@@ -130,6 +173,7 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
     faces, inv = _random_start(rng, cand, 7, w_all, tolerances)
     visited.add(frozenset(faces.tolist()))
     distances, restarts = [], 0
+    nearest, since = np.inf, 0  # the nearest centroid since the last start, replacements since
     for it in range(max_iterations + 1):
         h = inv[:, 6]
         centroid = w_all[faces].mean(axis=0)
@@ -140,6 +184,15 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
             return faces, q, it, distances, restarts
         if it == max_iterations:
             break
+        if dist < 0.99 * nearest:
+            nearest, since = dist, 0
+        elif since >= _STALL:  # wandering: start afresh
+            restarts += 1
+            faces, inv = _random_start(rng, cand, 7, w_all, tolerances)
+            visited.add(frozenset(faces.tolist()))
+            nearest, since = np.inf, 0
+            continue
+        since += 1
         critical = h <= tolerances.barycentric
         replaceable = np.flatnonzero(~critical)
         lam = inv @ affine  # (7, c) barycentric coordinates of every candidate

@@ -85,3 +85,58 @@ def test_fewer_faces_than_fingers():
     box = _surface(trimesh.creation.box((0.1, 0.2, 0.3)))  # 12 faces
     with pytest.raises(icr.ParameterError, match="fewer than n_fingers=13"):
         icr.find_force_closure_grasp(box, n_fingers=13)
+
+
+def test_thin_plate_with_fingertips_has_force_closure():
+    # a 0.5 mm sheet: of its 18,497 usable fingertip faces 1,073 lie on the rim, and 86 of
+    # 20,000 random draws of seven spanned R^6, so 1,000 draws failed one start in 75; seed 11
+    # was told "the object admits no frictionless force-closure grasp"
+    from icr.pipeline import prepare_surface
+
+    sheet = prepare_surface(
+        _surface(trimesh.creation.box((0.1, 0.1, 0.0005))), finger_radius=0.004, coverage="face"
+    )
+    for seed in range(12):
+        r = icr.find_force_closure_grasp(sheet, rng=seed)
+        q = quality_qhull(sheet.wrenches[list(r.grasp.faces)])
+        assert q > 0
+        np.testing.assert_allclose(r.grasp.quality, q, atol=1e-12)
+
+
+def test_start_built_where_random_draws_do_not_span():
+    from icr.numerics import DEFAULT_TOLERANCES
+    from icr.quality import simplex_inverse
+    from icr.search import _random_start
+
+    rng = np.random.default_rng(0)
+    flat = np.zeros((5000, 6))
+    flat[:, :3] = rng.normal(size=(5000, 3))  # three dimensions: 4 affinely independent at most
+    wrenches = np.vstack([flat + 0.3, rng.normal(size=(10, 6))])
+    # a random seven holds three of the ten others once in ~4e6 draws
+    faces, inv = _random_start(rng, np.arange(len(wrenches)), 7, wrenches, DEFAULT_TOLERANCES)
+    assert len(set(faces.tolist())) == 7
+    assert (faces >= 5000).sum() >= 3
+    np.testing.assert_array_equal(inv, simplex_inverse(wrenches[faces], DEFAULT_TOLERANCES))
+    m = np.vstack([wrenches[faces].T, np.ones(7)])
+    assert np.linalg.matrix_rank(m) == 7
+    # five dimensions in all: no seven span R^6, and the error says so
+    five = rng.normal(size=(300, 6))
+    five[:, 5] = 0.2
+    with pytest.raises(icr.NoForceClosureError, match="span only 5 of the 6 dimensions"):
+        _random_start(rng, np.arange(300), 7, five, DEFAULT_TOLERANCES)
+
+
+def test_search_restarts_when_it_wanders():
+    # the robosuite bottle with point contacts, seed 7, crept towards the origin for 5,000
+    # replacements (its centroid nearest at the 2,386th, 0.0322 away) and gave up ("the object
+    # may admit none")
+    from conftest import shared_mesh
+
+    from icr.pipeline import prepare_surface
+
+    bottle = prepare_surface(_surface(shared_mesh("robosuite/bottle.obj")), coverage="face")
+    r = icr.find_force_closure_grasp(bottle, rng=7)
+    assert r.restarts >= 1
+    q = quality_qhull(bottle.wrenches[list(r.grasp.faces)])
+    assert q > 0
+    np.testing.assert_allclose(r.grasp.quality, q, atol=1e-12)
