@@ -13,7 +13,10 @@ Two measures on the contact wrenches of a surface:
   and tori from trimesh measure 0.002 to 0.0195, while the knight measures 0.066, the YCB mug
   0.12, the soup-can scan 0.045 and the low-poly robosuite lemon and can 0.027 and 0.028. Below
   ``Tolerances.near_symmetry_rms`` (0.02) whatever quality a grasp reaches along that direction
-  comes from faceting or small surface detail, and the result carries a warning saying so.
+  comes from flat facets or small surface detail, and the result carries a warning saying so:
+  the facets may be real (a 1 x 1 x 30 cm square bar measures 0.011 as 12 triangles and 0.019
+  refined, its four sides the facets of a very coarse cylinder) or an artefact of the mesh (a
+  faceted round object).
 """
 
 from __future__ import annotations
@@ -65,9 +68,10 @@ class SymmetryReport:
     def warning(self) -> str:
         return (
             f"object is nearly rotationally symmetric: the contact wrenches along "
-            f"[{describe_direction(self.weak_direction)}] have RMS {self.weak_rms:.2g} (< 0.02); "
-            "the quality against that wrench comes from faceting or small surface detail, "
-            "so do not trust this grasp or its regions on the real object"
+            f"[{describe_direction(self.weak_direction)}] have RMS {self.weak_rms:.2g} (< 0.02), "
+            "so the quality against that wrench comes from flat facets or small surface detail; "
+            "trust this grasp and its regions on the real object only if it has them too (a "
+            "square bar does; a round object modelled with facets does not)"
         )
 
 
