@@ -136,9 +136,14 @@ def _spanning_start(rng, candidates, wrenches, tolerances):
     if inv is None:
         sv = np.linalg.svd(w - w.mean(axis=0), compute_uv=False)
         rank = int((sv > _SPAN_RESIDUAL * max(sv[0], 1e-300)).sum())
+        if rank < 6:
+            raise NoForceClosureError(
+                f"the wrenches of the {len(order)} usable faces span only {rank} of the 6 "
+                "dimensions of force and torque, so no frictionless grasp of them is force closure"
+            )
         raise NoForceClosureError(
-            f"the wrenches of the {len(order)} usable faces span only {rank} of the 6 "
-            "dimensions of force and torque, so no frictionless grasp of them is force closure"
+            f"the wrenches of the {len(order)} usable faces span the 6 dimensions of force and "
+            "torque too thinly for any seven to be told from a flat simplex; give a finer mesh"
         )
     return faces, inv
 
