@@ -22,6 +22,16 @@ from .surface import ContactSurface, load_surface
 
 OBJECTIVES = ("quality", "tolerance")
 DEFAULT_STARTS = 2  # further starts of the tolerance objective (scripts/tolerance_table.py)
+STAGES = (
+    "Algorithm 1",
+    "Algorithm 2",
+    "Algorithm 3",
+    "tolerance objective",
+    "certification",
+    "fingertips kept apart",
+)
+"""How the steps of :func:`run_pipeline` reported to its ``stage`` begin, in order (the
+tolerance objective and the separation of fingertips only where they run)."""
 AUTO_EDGE_FRACTION = 1 / 60  # face coverage refines faces longer than this times the diagonal
 
 
@@ -72,12 +82,14 @@ def prepare_surface(
     coverage: str = "face",
     max_edge: float | str | None = "auto",
     spacing: float | None = None,
+    stage=None,
 ) -> ContactSurface:
     """The surface to analyse: with ``coverage="face"`` the mesh refined so that no edge exceeds
     ``max_edge`` ("auto": 1/60 of the object's diagonal; None: never), and for
     ``finger_radius > 0`` the surface of fingertip centres over it (a fingertip face's contacts
     span the corners of the object faces it touches: large object faces make them span far);
-    else the mesh itself."""
+    else the mesh itself. ``stage``: called with the name of each step as it starts
+    (:func:`run_pipeline`)."""
     from .errors import check_range
 
     check_range("finger_radius", finger_radius, low=0)
@@ -88,10 +100,17 @@ def prepare_surface(
             max_edge = AUTO_EDGE_FRACTION * float(np.linalg.norm(surface.mesh.extents))
         edges = surface.mesh.edges_unique_length
         if edges.size and float(edges.max()) > max_edge:
+            _report(stage, "refining the mesh's large faces")
             surface = surface.refined(max_edge)
     if finger_radius > 0:
+        _report(stage, f"surface of fingertip centres, radius {1e3 * finger_radius:.3g} mm")
         return surface.with_fingertips(finger_radius, spacing=spacing)
     return surface
+
+
+def _report(stage, name: str) -> None:
+    if stage is not None:
+        stage(name)
 
 
 def _version() -> str:
@@ -113,13 +132,15 @@ def run_pipeline(
     effort: str = "full",
     refine_levels: int = 2,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
+    stage=None,
 ) -> Pipeline:
     """Run Algorithms 1-3 (and the tolerance objective) on a loaded surface; see
     :func:`compute_icr`.
 
     With face coverage the regions are finally grown on the surface with their neighbourhoods
     split ``refine_levels`` times (:func:`icr.widening.certify_regions`), and the result
-    indexes that surface.
+    indexes that surface. ``stage``: called with the name of each step as it starts
+    (:data:`STAGES` begin them), for a progress display.
     """
     from .errors import ParameterError, RegionError, check_range
     from .regions import COVERAGES
@@ -148,7 +169,9 @@ def run_pipeline(
 
     check_effort(effort)
     rng = as_rng(seed)
+    _report(stage, STAGES[0])
     search = find_force_closure_grasp(surface, n_fingers=n_fingers, rng=rng, tolerances=tolerances)
+    _report(stage, STAGES[1])
     opt = optimize_grasp(
         surface, search.grasp, method=method, coverage=coverage, rng=rng, tolerances=tolerances
     )
@@ -160,6 +183,7 @@ def run_pipeline(
         from .widening import certified_face_quality
 
         t0 = time.perf_counter()
+        _report(stage, f"{STAGES[2]}: the optimum's faces split and sampled again")
         q_cert = certified_face_quality(surface, opt.grasp, refine_levels, tolerances)
         if q_cert <= tolerances.no_closure_quality:
             raise RegionError(
@@ -173,6 +197,7 @@ def run_pipeline(
             (), float(alpha) * q_cert, float(alpha), "face", (), time.perf_counter() - t0
         )
     else:
+        _report(stage, STAGES[2])
         regions = compute_regions(
             surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
         )
@@ -185,7 +210,9 @@ def run_pipeline(
         from .widening import extra_starts, widen_regions
 
         t0 = time.perf_counter()
+        _report(stage, f"{STAGES[3]}: Algorithm 2 from {n_starts} further starts")
         more = extra_starts(surface, n_starts, rng, method=method, tolerances=tolerances)
+        _report(stage, f"{STAGES[3]}: search from {n_starts + 1} starts")
         widening = widen_regions(
             surface, [opt.grasp, *more], regions.min_quality, rng=rng, tolerances=tolerances
         )
@@ -208,12 +235,14 @@ def run_pipeline(
             keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
             fit=objective == "tolerance",  # the widest in zones fitted to its regions
             refit=effort == "full",
+            stage=None if stage is None else (lambda name: stage(f"{STAGES[4]}: {name}")),
         )
         timings["certification"] = time.perf_counter() - t0
         if cert.surface.kind == "fingertip":  # no two fingertips may overlap anywhere
             from .widening import kept_apart
 
             t0 = time.perf_counter()
+            _report(stage, STAGES[5])
             before = cert.aims.min_radius
             cert, removed = kept_apart(cert)
             timings["separation"] = time.perf_counter() - t0
@@ -317,6 +346,7 @@ def compute_icr(
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     units: str | None = None,
     body: str | None = None,
+    stage=None,
 ) -> IcrResult:
     """Independent contact regions of a mesh, in one call.
 
@@ -357,6 +387,9 @@ def compute_icr(
     tolerances : Tolerances
     units, body : str, optional
         The file's units and which body to keep: see :func:`load_surface`.
+    stage : callable, optional
+        Called with the name of each step as it starts (:data:`STAGES`; the command line
+        shows it on the terminal), e.g. ``stage=print``.
 
     Returns
     -------
@@ -389,6 +422,7 @@ def compute_icr(
         coverage=coverage,
         method=method,
         tolerances=tolerances,
+        stage=stage,
     ).result
 
 
@@ -402,6 +436,7 @@ def analyse(
     max_edge: float | str | None = "auto",
     spacing: float | None = None,
     coverage: str = "centroid",
+    stage=None,
     **settings,
 ) -> Pipeline:
     """:func:`prepare_surface`, then :func:`run_pipeline`; with face coverage, a surface whose
@@ -415,12 +450,13 @@ def analyse(
         coverage=coverage,
         max_edge=max_edge,
         spacing=spacing,
+        stage=stage,
     )
     seed = settings.pop("seed", 0)
     notes = []
     for attempt in range(_REFINE_RETRIES + 1):
         try:
-            p = run_pipeline(analysed, coverage=coverage, seed=seed, **settings)
+            p = run_pipeline(analysed, coverage=coverage, seed=seed, stage=stage, **settings)
         except RegionError as exc:
             if coverage != "face" or attempt == _REFINE_RETRIES or "too large" not in str(exc):
                 raise

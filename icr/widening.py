@@ -447,6 +447,7 @@ def tolerance_tradeoff(
     seed=0,
     levels: int = 2,
     effort: str | None = None,
+    stage=None,
 ):
     """Guaranteed tolerance against ``Q_r``: for each alpha, the smallest tolerance of the
     certified regions of Algorithm 2's grasp (objective "quality") and of the widest grasp the
@@ -468,6 +469,8 @@ def tolerance_tradeoff(
     effort : {"full", "quick"}, optional
         Of the tolerance objective's certification (:data:`EFFORTS`); by default the
         pipeline's own, else "full".
+    stage : callable, optional
+        Called with the name of each step as it starts (the alpha, then the certification's).
 
     Returns
     -------
@@ -507,6 +510,9 @@ def tolerance_tradeoff(
             continue
         t0 = time.perf_counter()
         q_r = float(alpha) * q
+        here = f"trade-off at alpha {float(alpha):g}"
+        if stage is not None:
+            stage(f"{here}: search")
         wide = widen_regions(surface, starts, q_r, rng=gen)
         best, ref = certify_best(
             surface,
@@ -518,6 +524,7 @@ def tolerance_tradeoff(
             DEFAULT_TOLERANCES,
             fit=True,
             refit=effort == "full",
+            stage=None if stage is None else (lambda name, here=here: stage(f"{here}: {name}")),
         )
         if best.surface.kind == "fingertip":  # as the run's own regions are
             best, _ = kept_apart(best)
@@ -915,6 +922,7 @@ def certify_best(
     keep=(),
     fit: bool = False,
     refit: bool = True,
+    stage=None,
 ):
     """:func:`certify_regions` of ``reference`` and of each of ``others``, then
     :func:`refine_boundary` of the widest and of ``reference``'s: ``(widest, reference's)``.
@@ -925,8 +933,13 @@ def certify_best(
     ``fit``: every certified grasp's zones are fitted to its regions (:func:`fit_zones`) and the
     widest of those, or the reference's, is returned; ``refit``: the widest fitted regions'
     zones are then fitted again, and once more about their aim points (:data:`EFFORTS`).
+    ``stage``: called with the name of each step as it starts.
     """
     from .errors import RegionError
+
+    def report(name):
+        if stage is not None:
+            stage(name)
 
     # one split surface for all, keeping every grasp's centroids (the reference's recorded)
     keep = np.concatenate([np.asarray(keep, dtype=np.int64), np.asarray(reference.faces)])
@@ -935,6 +948,7 @@ def certify_best(
         if tuple(g.faces) not in seen:
             seen.add(tuple(g.faces))
             grasps.append(g)
+    report(f"{len(grasps)} grasps' regions on faces split about them")
     found = certify_many(
         surface,
         grasps,
@@ -969,10 +983,12 @@ def certify_best(
             return fit_zones(pre, tolerances), ref
 
         with ThreadPoolExecutor(2) as pool:
+            report("boundaries split, zones fitted to the regions")
             done = list(pool.map(prefit, [c for c in found if not isinstance(c, RegionError)]))
             refined = done[0][1]
             fitted = [d[0] for d in done]
             fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
+            report(f"the widest {min(_FIT_FINALS, len(fitted))} fitted regions' boundaries split")
             # three further splits, not two: the fitted regions' boundaries are new (on the
             # banana two gave 2.28 mm, three 2.52)
             finals = list(
@@ -987,23 +1003,27 @@ def certify_best(
                 widest = c
         if widest.zones == "fitted" and splits and refit:
             levels_after = min(_REFIT_LEVELS, boundary_levels)
+            report("zones fitted again about the widest regions")
             # the quick effort's answer, measured within faces: the refits compare tolerances
             # at centroids and corners only, so one they keep may measure narrower within faces
             before = _measured_within_faces(widest)
             refitted = _refit(widest, levels_after, keep, tolerances)
             if refitted is widest:
                 refitted = before
+            report("zones fitted about aim points searched within faces")
             polished = _polished(
                 refitted, levels_after, keep, tolerances, measured=refitted is before
             )
             if before.aims.min_radius > polished.aims.min_radius:
                 polished = before
             return _widest_of(polished, refined, measured=True)
+        report("aim points searched within faces")
         return _widest_of(widest, refined)
     best = first
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
+    report("aim points searched within faces" if not splits else "region boundaries split")
     if not splits:
         return _widest_of(best, first)
     refined = refine_boundary(first, boundary_levels, keep=keep)

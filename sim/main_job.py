@@ -120,6 +120,7 @@ def run_main_job(
     on_analysed=None,
     progress=None,
     histogram_progress=None,
+    stage=None,
 ) -> JobOutcome:
     """Analyse one object, validate it in MuJoCo and write every file into ``folder``.
 
@@ -137,6 +138,9 @@ def run_main_job(
         Called with 1 after each grasp tested in physics.
     histogram_progress : callable, optional
         Called with the number of region grasps scored for the quality histogram.
+    stage : callable, optional
+        Called with the name of each step of the analysis as it starts (:func:`icr.analyse`),
+        then of the pictures.
 
     Raises
     ------
@@ -162,7 +166,10 @@ def run_main_job(
         objective=settings.objective,
         n_starts=settings.starts,
         effort=settings.effort,
+        stage=stage,
     )
+    if stage is not None:
+        stage("pictures: regions, convergence, the regions' grasp qualities")
     result_path = p.save(folder / "result.json")
     plot_regions(p.surface, p.result, folder / "regions.png")
     plot_convergence(p.result, folder / "convergence.png")

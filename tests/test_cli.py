@@ -404,3 +404,23 @@ def test_tradeoff_row_at_the_runs_alpha_is_the_printed_tolerance(tmp_path, capsy
     row = (tmp_path / "box-tradeoff.md").read_text().splitlines()[2].split("|")
     assert float(row[1]) == 0.5 and float(row[4]) == pytest.approx(tol * 1e3, rel=1e-2)
     assert f"may miss by up to {tol * 1e3:.3g} mm" in stdout
+
+
+def test_the_analysis_shows_its_step_on_a_terminal_only():
+    import io
+
+    from icr.cli.common import StageLine
+
+    class Terminal(io.StringIO):
+        def isatty(self):
+            return True
+
+    shown, piped = Terminal(), io.StringIO()
+    for file in (shown, piped):
+        with StageLine(file=file) as stage:
+            stage("Algorithm 2")
+            stage("certification: zones fitted to the regions")
+    assert "analysis  Algorithm 2 [00:00]" in shown.getvalue()
+    assert "analysis  certification: zones fitted to the regions [00:00]" in shown.getvalue()
+    assert shown.getvalue().endswith("\r")  # the line is cleared when the analysis ends
+    assert piped.getvalue() == ""  # nothing in a log or a pipe

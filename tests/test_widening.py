@@ -12,6 +12,7 @@ from conftest import MODELS
 from reference import quality_qhull
 
 import icr
+from icr.pipeline import STAGES
 from icr.widening import (
     _never_narrower,
     certify_regions,
@@ -69,9 +70,20 @@ def test_quick_effort_keeps_the_guarantee_and_is_never_wider(box_runs):
     where wider: the same Q_r, a tolerance no larger than the full effort's, the effort
     recorded, and the guarantee (qhull on grasps anywhere in its regions)."""
     full = box_runs[1]
+    steps = []
     quick = icr.run_pipeline(
-        full.searched, alpha=0.5, seed=0, coverage="face", objective="tolerance", effort="quick"
+        full.searched,
+        alpha=0.5,
+        seed=0,
+        coverage="face",
+        objective="tolerance",
+        effort="quick",
+        stage=steps.append,
     )
+    # each step named as it starts, in order (what the command line's progress line shows)
+    begun = [next(s for s in STAGES if step.startswith(s)) for step in steps]
+    assert begun == sorted(begun, key=STAGES.index) and set(begun) == set(STAGES[:5]), steps
+    assert "certification: aim points searched within faces" in steps
     assert quick.result.min_quality == full.result.min_quality
     assert quick.result.history["effort"] == "quick" and full.result.history["effort"] == "full"
     assert 0 < quick.result.tolerance["min_m"] <= full.result.tolerance["min_m"]

@@ -305,3 +305,35 @@ def histogram(p, plot_path: Path, samples: int, seed: int):
         return plot_region_quality(
             p.surface, p.result, plot_path, samples=samples, seed=seed, progress=bar.update
         )
+
+
+class StageLine:
+    """A terminal line naming the step a long analysis is in and the time since it began
+    (``analysis  certification: zones fitted to the regions [00:07]``), shown only when
+    ``file`` (stderr by default) is a terminal and cleared when closed. Call it with each
+    step's name (the ``stage`` of :func:`icr.analyse`)."""
+
+    def __init__(self, file=None):
+        import sys
+
+        from tqdm import tqdm
+
+        self._bar = tqdm(
+            total=None,
+            bar_format="analysis  {desc} [{elapsed}]",
+            file=file if file is not None else sys.stderr,
+            leave=False,
+            disable=None,
+        )
+
+    def __call__(self, name: str) -> None:
+        self._bar.set_description_str(name)
+
+    def close(self) -> None:
+        self._bar.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

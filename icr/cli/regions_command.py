@@ -8,6 +8,7 @@ from pathlib import Path
 
 from ..errors import IcrError, check_range
 from .common import (
+    StageLine,
     add_core_options,
     histogram,
     json_out,
@@ -81,9 +82,15 @@ def _write_tradeoff(p, out: Path, args):
 
     # the tolerance objective's own starts (its result is the row at its alpha), else --starts
     n_starts = None if p.widening is not None else args.starts
-    rows = tolerance_tradeoff(
-        p, alphas=args.tradeoff_alphas, n_starts=n_starts, seed=args.seed, effort=args.effort
-    )
+    with StageLine() as stage:
+        rows = tolerance_tradeoff(
+            p,
+            alphas=args.tradeoff_alphas,
+            n_starts=n_starts,
+            seed=args.seed,
+            effort=args.effort,
+            stage=stage,
+        )
     table = [
         "| alpha | Q_r | tolerance, objective quality (mm) | tolerance, objective tolerance (mm) |",
         "|---|---|---|---|",
@@ -135,18 +142,20 @@ def run(args) -> int:
     out = json_out(args.out or f"{mesh.stem}-icr.json")
     t0 = time.perf_counter()
     surface = load(mesh, args, torque_length=args.torque_length)
-    p = analyse(
-        surface,
-        finger_radius=args.finger_radius or 0.0,
-        n_fingers=args.fingers,
-        alpha=args.alpha,
-        seed=args.seed,
-        coverage=coverage,
-        method=args.method,
-        objective=args.objective,
-        n_starts=args.starts,
-        effort=args.effort,
-    )
+    with StageLine() as stage:
+        p = analyse(
+            surface,
+            finger_radius=args.finger_radius or 0.0,
+            n_fingers=args.fingers,
+            alpha=args.alpha,
+            seed=args.seed,
+            coverage=coverage,
+            method=args.method,
+            objective=args.objective,
+            n_starts=args.starts,
+            effort=args.effort,
+            stage=stage,
+        )
     wall = time.perf_counter() - t0
     print(summary(p, wall))
     for w in p.result.warnings:

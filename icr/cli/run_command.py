@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from .common import add_core_options, mesh_arg, out_folder, summary, writable
+from .common import StageLine, add_core_options, mesh_arg, out_folder, summary, writable
 from .physics_options import add_sim_options, job_settings, validation_table
 
 
@@ -44,7 +44,13 @@ def run(args) -> int:
         writable(args.export_xml, "--export-xml")
     surface = load_object(mesh, settings)  # refuses a bad mesh before any folder is made
 
+    stage = StageLine()  # the analysis's steps, then a bar over the grasps tested in physics
+    total = settings.samples + settings.controls
+    bar = None
+
     def analysed(p, wall):
+        nonlocal bar
+        stage.close()
         print(summary(p, wall))
         for w in p.result.warnings:
             print(f"warning: {w}", file=sys.stderr)
@@ -52,10 +58,21 @@ def run(args) -> int:
             f"wrote       {folder}/result.json, result.surface.obj, regions.png, "
             "convergence.png, quality.png"
         )
+        bar = tqdm(total=total, desc="grasps", unit="grasp", leave=False, disable=None)
 
-    total = settings.samples + settings.controls
-    with tqdm(total=total, desc="grasps", unit="grasp", leave=False, disable=None) as bar:
-        job = run_main_job(surface, folder, settings, on_analysed=analysed, progress=bar.update)
+    try:
+        job = run_main_job(
+            surface,
+            folder,
+            settings,
+            on_analysed=analysed,
+            progress=lambda n: bar.update(n),
+            stage=stage,
+        )
+    finally:
+        stage.close()
+        if bar is not None:
+            bar.close()
     print(validation_table(job.report))
     print(f"wrote       {folder}/{', '.join(f for f in FILES if f.startswith(('val', 'disp')))}")
     if args.export_xml:
