@@ -15,6 +15,7 @@ from .grasp import as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .optimize import OptimizationResult, optimize_grasp
 from .positioning import aim_contacts
+from .progress import report, within
 from .regions import Regions, compute_regions
 from .result import IcrResult
 from .search import SearchResult, find_force_closure_grasp
@@ -100,17 +101,12 @@ def prepare_surface(
             max_edge = AUTO_EDGE_FRACTION * float(np.linalg.norm(surface.mesh.extents))
         edges = surface.mesh.edges_unique_length
         if edges.size and float(edges.max()) > max_edge:
-            _report(stage, "refining the mesh's large faces")
+            report(stage, "refining the mesh's large faces")
             surface = surface.refined(max_edge)
     if finger_radius > 0:
-        _report(stage, f"surface of fingertip centres, radius {1e3 * finger_radius:.3g} mm")
+        report(stage, f"surface of fingertip centres, radius {1e3 * finger_radius:.3g} mm")
         return surface.with_fingertips(finger_radius, spacing=spacing)
     return surface
-
-
-def _report(stage, name: str) -> None:
-    if stage is not None:
-        stage(name)
 
 
 def _version() -> str:
@@ -169,9 +165,9 @@ def run_pipeline(
 
     check_effort(effort)
     rng = as_rng(seed)
-    _report(stage, STAGES[0])
+    report(stage, STAGES[0])
     search = find_force_closure_grasp(surface, n_fingers=n_fingers, rng=rng, tolerances=tolerances)
-    _report(stage, STAGES[1])
+    report(stage, STAGES[1])
     opt = optimize_grasp(
         surface, search.grasp, method=method, coverage=coverage, rng=rng, tolerances=tolerances
     )
@@ -183,7 +179,7 @@ def run_pipeline(
         from .widening import certified_face_quality
 
         t0 = time.perf_counter()
-        _report(stage, f"{STAGES[2]}: the optimum's faces split and sampled again")
+        report(stage, f"{STAGES[2]}: the optimum's faces split and sampled again")
         q_cert = certified_face_quality(surface, opt.grasp, refine_levels, tolerances)
         if q_cert <= tolerances.no_closure_quality:
             raise RegionError(
@@ -197,7 +193,7 @@ def run_pipeline(
             (), float(alpha) * q_cert, float(alpha), "face", (), time.perf_counter() - t0
         )
     else:
-        _report(stage, STAGES[2])
+        report(stage, STAGES[2])
         regions = compute_regions(
             surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
         )
@@ -210,9 +206,9 @@ def run_pipeline(
         from .widening import extra_starts, widen_regions
 
         t0 = time.perf_counter()
-        _report(stage, f"{STAGES[3]}: Algorithm 2 from {n_starts} further starts")
+        report(stage, f"{STAGES[3]}: Algorithm 2 from {n_starts} further starts")
         more = extra_starts(surface, n_starts, rng, method=method, tolerances=tolerances)
-        _report(stage, f"{STAGES[3]}: search from {n_starts + 1} starts")
+        report(stage, f"{STAGES[3]}: search from {n_starts + 1} starts")
         widening = widen_regions(
             surface, [opt.grasp, *more], regions.min_quality, rng=rng, tolerances=tolerances
         )
@@ -235,14 +231,14 @@ def run_pipeline(
             keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
             fit=objective == "tolerance",  # the widest in zones fitted to its regions
             refit=effort == "full",
-            stage=None if stage is None else (lambda name: stage(f"{STAGES[4]}: {name}")),
+            stage=within(stage, STAGES[4]),
         )
         timings["certification"] = time.perf_counter() - t0
         if cert.surface.kind == "fingertip":  # no two fingertips may overlap anywhere
             from .widening import kept_apart
 
             t0 = time.perf_counter()
-            _report(stage, STAGES[5])
+            report(stage, STAGES[5])
             before = cert.aims.min_radius
             cert, removed = kept_apart(cert)
             timings["separation"] = time.perf_counter() - t0
@@ -388,8 +384,9 @@ def compute_icr(
     units, body : str, optional
         The file's units and which body to keep: see :func:`load_surface`.
     stage : callable, optional
-        Called with the name of each step as it starts (:data:`STAGES`; the command line
-        shows it on the terminal), e.g. ``stage=print``.
+        Called with the name of each step as it starts (those of :func:`prepare_surface`,
+        then those :data:`STAGES` begin; the command line shows it on the terminal), e.g.
+        ``stage=print``.
 
     Returns
     -------
@@ -468,9 +465,11 @@ def analyse(
                     f"faces; the regions are those of seed {(seed or 0) + 1}"
                 )
                 seed = (seed or 0) + 1
+                report(stage, f"seed {seed}: the last optimum's fingertip faces had no guarantee")
                 continue
             if surface.kind != "mesh":
                 raise
+            report(stage, "refining the mesh further: the optimum's faces were too large")
             analysed = surface.refined(0.5 * float(analysed.mesh.edges_unique_length.max()))
             continue
         if notes:

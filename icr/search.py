@@ -51,11 +51,12 @@ class SearchResult:
     grasp : Grasp
         The first force-closure grasp found.
     iterations : int
-        Replacements made (0 when the random start was already force closure).
+        Steps taken: replacements, and fresh starts after a stall (0 when the random start
+        was already force closure).
     distances : tuple of float
         Distance from the origin to the wrench centroid ``P`` at each visited grasp.
     restarts : int
-        Fresh random starts after a dead end.
+        Fresh random starts after a dead end or a stall (:data:`_STALL`).
     seconds : float
         Wall time.
     """
@@ -115,37 +116,47 @@ def _spanning_start(rng, candidates, wrenches, tolerances):
     """Seven faces whose wrenches span R^6 (affinely), chosen one at a time: a random first
     face, then among :data:`_SPAN_POOL` further faces in random order (among all of them if
     none of those will do) the one whose wrench lies farthest from the affine span of those
-    chosen. Raises :class:`NoForceClosureError` when the candidates' wrenches span less."""
+    chosen; if those seven are too nearly flat for :func:`simplex_inverse`, each next face is
+    the farthest of all. Raises :class:`NoForceClosureError` when the candidates' wrenches span
+    less than R^6 (naming their rank), or only too thinly for any seven found so."""
     order = rng.permutation(np.asarray(candidates))
     w = wrenches[order]
+    for pool in (_SPAN_POOL, len(order)):
+        chosen = _spanning_rows(w, pool)
+        if len(chosen) < 7:  # every candidate lies within the span of those chosen
+            raise NoForceClosureError(
+                f"the wrenches of the {len(order)} usable faces span only {len(chosen) - 1} of "
+                "the 6 dimensions of force and torque, so no frictionless grasp of them is "
+                "force closure"
+            )
+        inv = simplex_inverse(wrenches[order[chosen]], tolerances)
+        if inv is not None:
+            return order[chosen], inv
+    raise NoForceClosureError(
+        f"the wrenches of the {len(order)} usable faces span the 6 dimensions of force and "
+        "torque too thinly: even seven chosen each farthest from the span of those before make "
+        "a nearly flat simplex; give a finer mesh"
+    )
+
+
+def _spanning_rows(w, pool: int) -> list[int]:
+    """Rows of ``w`` chosen greedily from the first: each next one the farthest from the affine
+    span of those chosen among the first ``pool`` rows (among all rows if none of those lies
+    farther than :data:`_SPAN_RESIDUAL` of the rows' spread), until seven or none is."""
     d = w - w[0]
     spread = float(np.linalg.norm(d, axis=1).max())
-    chosen, basis = [0], np.zeros((0, 6))
-    for _ in range(6):
+    chosen, basis = [0], np.zeros((0, w.shape[1]))
+    while len(chosen) < 7:
         r = d - (d @ basis.T) @ basis
         size = np.linalg.norm(r, axis=1)
-        k = int(np.argmax(size[:_SPAN_POOL]))
+        k = int(np.argmax(size[:pool]))
         if not size[k] > _SPAN_RESIDUAL * spread:
             k = int(np.argmax(size))
         if not size[k] > _SPAN_RESIDUAL * spread:
             break
         chosen.append(k)
         basis = np.vstack([basis, r[k] / size[k]])
-    faces = order[chosen]
-    inv = simplex_inverse(wrenches[faces], tolerances) if len(chosen) == 7 else None
-    if inv is None:
-        sv = np.linalg.svd(w - w.mean(axis=0), compute_uv=False)
-        rank = int((sv > _SPAN_RESIDUAL * max(sv[0], 1e-300)).sum())
-        if rank < 6:
-            raise NoForceClosureError(
-                f"the wrenches of the {len(order)} usable faces span only {rank} of the 6 "
-                "dimensions of force and torque, so no frictionless grasp of them is force closure"
-            )
-        raise NoForceClosureError(
-            f"the wrenches of the {len(order)} usable faces span the 6 dimensions of force and "
-            "torque too thinly for any seven to be told from a flat simplex; give a finer mesh"
-        )
-    return faces, inv
+    return chosen
 
 
 def _first_unvisited(faces, rpos, pool_faces, new_dist, pivot, dist, visited, order):
@@ -178,7 +189,9 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
     faces, inv = _random_start(rng, cand, 7, w_all, tolerances)
     visited.add(frozenset(faces.tolist()))
     distances, restarts = [], 0
-    nearest, since = np.inf, 0  # the nearest centroid since the last start, replacements since
+    # the last centroid 1 % nearer the origin than the one before it (since the last start),
+    # and the replacements since it
+    nearest, since = np.inf, 0
     for it in range(max_iterations + 1):
         h = inv[:, 6]
         centroid = w_all[faces].mean(axis=0)
@@ -223,6 +236,7 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
         if chosen is None or new_inv is None:
             restarts += 1
             chosen, new_inv = _random_start(rng, cand, 7, w_all, tolerances)
+            nearest, since = np.inf, 0
         visited.add(frozenset(chosen.tolist()))
         faces, inv = chosen, new_inv
     raise NoForceClosureError(
@@ -250,7 +264,7 @@ def find_force_closure_grasp(
     rng : numpy.random.Generator, int or None
         Source of the random start and of the candidate order.
     max_iterations : int
-        Replacements allowed before giving up.
+        Steps (replacements, and fresh starts after a stall) allowed before giving up.
     tolerances : Tolerances
 
     Returns

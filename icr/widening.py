@@ -48,6 +48,7 @@ from .errors import ParameterError, check_range
 from .grasp import Grasp, as_rng
 from .numerics import DEFAULT_TOLERANCES, Tolerances
 from .positioning import AimPoints, aim_points
+from .progress import report, within
 from .quality import face_quality, hull_facets
 from .regions import Regions, face_reach_of, grow_zone_regions, zone_regions
 from .surface import ContactSurface
@@ -492,6 +493,7 @@ def tolerance_tradeoff(
     if own:
         starts = list(pipeline.widening.starts)
     else:
+        report(stage, "trade-off: Algorithm 2 from further starts")
         starts = [grasp, *extra_starts(surface, 2 if n_starts is None else n_starts, gen)]
     rows = []
     for alpha in alphas:
@@ -510,9 +512,8 @@ def tolerance_tradeoff(
             continue
         t0 = time.perf_counter()
         q_r = float(alpha) * q
-        here = f"trade-off at alpha {float(alpha):g}"
-        if stage is not None:
-            stage(f"{here}: search")
+        here = within(stage, f"trade-off at alpha {float(alpha):g}")
+        report(here, "search")
         wide = widen_regions(surface, starts, q_r, rng=gen)
         best, ref = certify_best(
             surface,
@@ -524,9 +525,10 @@ def tolerance_tradeoff(
             DEFAULT_TOLERANCES,
             fit=True,
             refit=effort == "full",
-            stage=None if stage is None else (lambda name, here=here: stage(f"{here}: {name}")),
+            stage=here,
         )
         if best.surface.kind == "fingertip":  # as the run's own regions are
+            report(here, "fingertips kept apart")
             best, _ = kept_apart(best)
         plain, widest = ref.aims.min_radius, best.aims.min_radius
         rows.append(
@@ -937,10 +939,6 @@ def certify_best(
     """
     from .errors import RegionError
 
-    def report(name):
-        if stage is not None:
-            stage(name)
-
     # one split surface for all, keeping every grasp's centroids (the reference's recorded)
     keep = np.concatenate([np.asarray(keep, dtype=np.int64), np.asarray(reference.faces)])
     grasps, seen = [reference], {tuple(reference.faces)}
@@ -948,7 +946,7 @@ def certify_best(
         if tuple(g.faces) not in seen:
             seen.add(tuple(g.faces))
             grasps.append(g)
-    report(f"{len(grasps)} grasps' regions on faces split about them")
+    report(stage, f"{len(grasps)} grasps' regions on faces split about them")
     found = certify_many(
         surface,
         grasps,
@@ -983,12 +981,15 @@ def certify_best(
             return fit_zones(pre, tolerances), ref
 
         with ThreadPoolExecutor(2) as pool:
-            report("boundaries split, zones fitted to the regions")
+            report(stage, "boundaries split, zones fitted to the regions")
             done = list(pool.map(prefit, [c for c in found if not isinstance(c, RegionError)]))
             refined = done[0][1]
             fitted = [d[0] for d in done]
             fitted.sort(key=lambda c: c.aims.min_radius, reverse=True)
-            report(f"the widest {min(_FIT_FINALS, len(fitted))} fitted regions' boundaries split")
+            report(
+                stage,
+                f"the widest {min(_FIT_FINALS, len(fitted))} fitted regions' boundaries split",
+            )
             # three further splits, not two: the fitted regions' boundaries are new (on the
             # banana two gave 2.28 mm, three 2.52)
             finals = list(
@@ -1003,27 +1004,28 @@ def certify_best(
                 widest = c
         if widest.zones == "fitted" and splits and refit:
             levels_after = min(_REFIT_LEVELS, boundary_levels)
-            report("zones fitted again about the widest regions")
+            report(stage, "aim points searched within faces")
             # the quick effort's answer, measured within faces: the refits compare tolerances
             # at centroids and corners only, so one they keep may measure narrower within faces
             before = _measured_within_faces(widest)
+            report(stage, "zones fitted again about the widest regions")
             refitted = _refit(widest, levels_after, keep, tolerances)
             if refitted is widest:
                 refitted = before
-            report("zones fitted about aim points searched within faces")
+            report(stage, "zones fitted about aim points searched within faces")
             polished = _polished(
                 refitted, levels_after, keep, tolerances, measured=refitted is before
             )
             if before.aims.min_radius > polished.aims.min_radius:
                 polished = before
             return _widest_of(polished, refined, measured=True)
-        report("aim points searched within faces")
+        report(stage, "aim points searched within faces")
         return _widest_of(widest, refined)
     best = first
     for c in found[1:]:
         if not isinstance(c, RegionError) and c.aims.min_radius > best.aims.min_radius:
             best = c
-    report("aim points searched within faces" if not splits else "region boundaries split")
+    report(stage, "aim points searched within faces" if not splits else "region boundaries split")
     if not splits:
         return _widest_of(best, first)
     refined = refine_boundary(first, boundary_levels, keep=keep)

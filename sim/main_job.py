@@ -18,6 +18,7 @@ import icr
 from icr.errors import check_range
 from icr.pipeline import DEFAULT_STARTS, Pipeline, analyse, default_finger_radius
 from icr.plots import plot_convergence, plot_region_quality, plot_regions
+from icr.progress import report as report_stage
 
 from .config import SimConfig
 from .plots import plot_displacements, plot_held_grasp
@@ -168,8 +169,7 @@ def run_main_job(
         effort=settings.effort,
         stage=stage,
     )
-    if stage is not None:
-        stage("pictures: regions, convergence, the regions' grasp qualities")
+    report_stage(stage, "pictures: regions, convergence, the regions' grasp qualities")
     result_path = p.save(folder / "result.json")
     plot_regions(p.surface, p.result, folder / "regions.png")
     plot_convergence(p.result, folder / "convergence.png")

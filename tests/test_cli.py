@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
+import time
 
 import pytest
 import trimesh
@@ -420,7 +422,11 @@ def test_the_analysis_shows_its_step_on_a_terminal_only():
         with StageLine(file=file) as stage:
             stage("Algorithm 2")
             stage("certification: zones fitted to the regions")
-    assert "analysis  Algorithm 2 [00:00]" in shown.getvalue()
-    assert "analysis  certification: zones fitted to the regions [00:00]" in shown.getvalue()
+            time.sleep(2.2)  # a long step: its time moves on
+    lines = shown.getvalue().split("\r")
+    assert re.fullmatch(r"analysis  Algorithm 2 \[00:0\d\]", lines[2]), lines
+    step = [t for t in lines if t.startswith("analysis  certification: zones fitted")]
+    assert re.fullmatch(r"analysis  certification: zones fitted to the regions \[00:0\d\]", step[0])
+    assert len(set(step)) >= 2, step  # redrawn with a later time
     assert shown.getvalue().endswith("\r")  # the line is cleared when the analysis ends
     assert piped.getvalue() == ""  # nothing in a log or a pipe

@@ -90,7 +90,8 @@ def test_fewer_faces_than_fingers():
 def test_thin_plate_with_fingertips_has_force_closure():
     # a 0.5 mm sheet: of its 18,497 usable fingertip faces 1,073 lie on the rim, and 86 of
     # 20,000 random draws of seven spanned R^6, so 1,000 draws failed one start in 75; seed 11
-    # was told "the object admits no frictionless force-closure grasp"
+    # was told "the object admits no frictionless force-closure grasp" (with 100 draws before
+    # a start is built, about two seeds in three build theirs)
     from icr.pipeline import prepare_surface
 
     sheet = prepare_surface(
@@ -126,17 +127,22 @@ def test_start_built_where_random_draws_do_not_span():
         _random_start(rng, np.arange(300), 7, five, DEFAULT_TOLERANCES)
 
 
-def test_search_restarts_when_it_wanders():
+def test_search_restarts_when_it_wanders(monkeypatch):
     # the robosuite bottle with point contacts, seed 7, crept towards the origin for 5,000
     # replacements (its centroid nearest at the 2,386th, 0.0322 away) and gave up ("the object
     # may admit none")
     from conftest import shared_mesh
 
+    from icr import search
     from icr.pipeline import prepare_surface
 
     bottle = prepare_surface(_surface(shared_mesh("robosuite/bottle.obj")), coverage="face")
-    r = icr.find_force_closure_grasp(bottle, rng=7)
+    r = icr.find_force_closure_grasp(bottle, rng=7, max_iterations=600)  # 121 with a restart
     assert r.restarts >= 1
     q = quality_qhull(bottle.wrenches[list(r.grasp.faces)])
     assert q > 0
     np.testing.assert_allclose(r.grasp.quality, q, atol=1e-12)
+    with monkeypatch.context() as m:  # without the restarts it still creeps at the 600th
+        m.setattr(search, "_STALL", 10**9)
+        with pytest.raises(icr.NoForceClosureError, match="in 600 iterations"):
+            icr.find_force_closure_grasp(bottle, rng=7, max_iterations=600)

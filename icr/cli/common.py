@@ -309,27 +309,41 @@ def histogram(p, plot_path: Path, samples: int, seed: int):
 
 class StageLine:
     """A terminal line naming the step a long analysis is in and the time since it began
-    (``analysis  certification: zones fitted to the regions [00:07]``), shown only when
-    ``file`` (stderr by default) is a terminal and cleared when closed. Call it with each
-    step's name (the ``stage`` of :func:`icr.analyse`)."""
+    (``analysis  certification: zones fitted to the regions [00:07]``), redrawn every second,
+    shown only when ``file`` (stderr by default) is a terminal and cleared when closed. Call
+    it with each step's name (the ``stage`` of :func:`icr.analyse`)."""
 
     def __init__(self, file=None):
         import sys
+        import threading
 
         from tqdm import tqdm
 
         self._bar = tqdm(
             total=None,
+            desc="starting",
             bar_format="analysis  {desc} [{elapsed}]",
             file=file if file is not None else sys.stderr,
             leave=False,
             disable=None,
         )
+        self._stop = threading.Event()
+        self._clock = None
+        if not self._bar.disable:  # the elapsed time moves on within a long step too
+            self._clock = threading.Thread(target=self._tick, daemon=True)
+            self._clock.start()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(1.0):
+            self._bar.refresh()
 
     def __call__(self, name: str) -> None:
         self._bar.set_description_str(name)
 
     def close(self) -> None:
+        self._stop.set()
+        if self._clock is not None:
+            self._clock.join()
         self._bar.close()
 
     def __enter__(self):

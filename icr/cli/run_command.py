@@ -48,8 +48,14 @@ def run(args) -> int:
     total = settings.samples + settings.controls
     bar = None
 
-    def analysed(p, wall):
+    def grasps_bar():
         nonlocal bar
+        stage.close()
+        if bar is None:
+            bar = tqdm(total=total, desc="grasps", unit="grasp", leave=False, disable=None)
+        return bar
+
+    def analysed(p, wall):
         stage.close()
         print(summary(p, wall))
         for w in p.result.warnings:
@@ -58,16 +64,14 @@ def run(args) -> int:
             f"wrote       {folder}/result.json, result.surface.obj, regions.png, "
             "convergence.png, quality.png"
         )
-        bar = tqdm(total=total, desc="grasps", unit="grasp", leave=False, disable=None)
+        grasps_bar()  # the physics begins
+
+    def tested(n):
+        grasps_bar().update(n)
 
     try:
         job = run_main_job(
-            surface,
-            folder,
-            settings,
-            on_analysed=analysed,
-            progress=lambda n: bar.update(n),
-            stage=stage,
+            surface, folder, settings, on_analysed=analysed, progress=tested, stage=stage
         )
     finally:
         stage.close()
