@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -133,6 +134,23 @@ def test_console_script_has_no_traceback(tmp_path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().startswith("icr: error: mesh file not found")
+
+
+def test_output_piped_to_a_reader_that_stops_ends_quietly(tmp_path):
+    # `icr regions MESH | head -0`: the reader has gone before anything is written
+    read, write = os.pipe()
+    os.close(read)
+    proc = subprocess.run(
+        [sys.executable, "-m", "icr.cli", "regions", str(MODELS / "box.obj")],
+        cwd=tmp_path,
+        stdout=write,
+        stderr=subprocess.PIPE,
+        text=True,
+        check=False,
+    )
+    os.close(write)
+    assert proc.returncode == 141  # 128 + SIGPIPE, as the shell reports a tool stopped so
+    assert proc.stderr == "", proc.stderr  # neither "icr: error: Broken pipe" nor a traceback
 
 
 def test_validate_writes_report_pictures_and_mjcf(tmp_path, capsys):

@@ -7,6 +7,7 @@ One module per command. ``regions`` and ``check`` are the core's and never impor
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 
 from ..errors import IcrError
@@ -42,10 +43,16 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # a reader gone away is found here, not by Python at exit
+        return code
     except IcrError as exc:
         print(f"icr: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # what reads the output stopped (| head): stop quietly, as Unix
+        # tools do, and keep Python from complaining when it flushes stdout at exit
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE
     except OSError as exc:
         print(
             f"icr: error: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), file=sys.stderr

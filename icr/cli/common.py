@@ -205,15 +205,19 @@ def tolerance_line(r) -> str:
     return "\n".join(lines)
 
 
-def _surface_line(s) -> str:
+def _surface_line(s, searched=None) -> str:
+    """The analysed surface: as built (``searched``, where the regions were searched) and, where
+    the certification split its faces about the regions, as the result indexes it (``s``)."""
+    built = searched if searched is not None else s
+    split = f", {s.n_faces} once split about the regions" if built.n_faces != s.n_faces else ""
     if s.kind == "fingertip":
         return (
             f"surface     fingertip centres for radius {s.finger_radius * 1e3:.3g} mm: "
-            f"{s.n_faces} faces ({int(s.valid.sum())} usable)"
+            f"{built.n_faces} faces{split} ({int(s.valid.sum())} usable)"
         )
     if s.kind == "refined":
-        return f"surface     refined for face coverage: {s.n_faces} faces"
-    return f"surface     the mesh's own {s.n_faces} faces"
+        return f"surface     refined for face coverage: {built.n_faces} faces{split}"
+    return f"surface     the mesh's own {built.n_faces} faces{split}"
 
 
 def _count(n: int, noun: str) -> str:
@@ -232,7 +236,7 @@ def summary(p, wall: float) -> str:
         f"mesh        {s.path}: {r.mesh['n_faces']} faces"
         f" ({'watertight' if s.watertight else 'NOT watertight'}{units}{body}),"
         f" torque length {s.torque_length:.4g} m",
-        _surface_line(s),
+        _surface_line(s, p.searched),
         f"phase 1     force-closure search: {_count(r.iterations['fc_search'], 'iteration')}, "
         f"{t['fc_search'] * 1e3:.1f} ms, Q = {r.initial_grasp.quality:.4g}",
         f"phase 2     optimisation ({r.method}): "
