@@ -196,6 +196,7 @@ def run_study(
     n_starts=None,
     effort="full",
     progress=None,
+    stage=None,
 ):
     """The alpha sweep and the positioning-error curves of one object.
 
@@ -206,11 +207,13 @@ def run_study(
     guaranteed grasps and tolerance. At ``alpha``, the aim points of the regions and the first
     force-closure grasp are perturbed with errors of standard deviation ``sigma_factors``
     times the tolerance (default 0.1 to 5), ``n`` grasps per level, ``n_physics`` of them
-    simulated.
+    simulated. ``progress``: called with 1 after each alpha's analysis and each error study;
+    ``stage``: with the name of each analysis step as it starts (:func:`icr.analyse`).
     """
     import mujoco
 
     from icr.pipeline import DEFAULT_STARTS, analyse, default_finger_radius
+    from icr.progress import report, within
 
     from .config import DEFAULT_CONFIG
     from .scene import resolve_config
@@ -238,6 +241,7 @@ def run_study(
             objective=objective,
             effort=effort,
             n_starts=starts,
+            stage=within(stage, f"alpha {a:g}"),
         )
         pipelines[a] = p
         r = p.result
@@ -296,6 +300,7 @@ def run_study(
         ("aim_points", aims, aim_faces),
         ("first_force_closure", surface.points[first], first),
     ):
+        report(stage, f"positioning errors about the {name.replace('_', ' ')} (physics)")
         curves[name] = error_curve(
             surface,
             proximity,

@@ -129,6 +129,7 @@ def run(args) -> int:
             n_starts=args.starts,
             effort=args.effort,
             progress=bar.update,
+            stage=bar.set_postfix_str,  # the step of the analysis at hand
         )
     (folder / "study.json").write_text(json.dumps(report.to_dict(), indent=1) + "\n")
     for a, p in report.pipelines.items():
