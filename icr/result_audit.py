@@ -327,6 +327,8 @@ def _check_aim_contacts(result, surface, path) -> None:
     aim point's nearest object point (no nearer one, to 1e-9 of the object's size) along the
     unit vector towards it, on the face named; with point contacts at the aim point itself,
     along its face's inward normal."""
+    import trimesh
+
     contacts = result.aim_contacts
     if contacts is None:
         return
@@ -337,8 +339,6 @@ def _check_aim_contacts(result, surface, path) -> None:
     normal = np.array([c["normal"] for c in contacts], dtype=float)
     face = np.array([c["face"] for c in contacts], dtype=np.int64)
     centre = np.array([c["centre"] for c in contacts], dtype=float)
-    import trimesh
-
     tips = surface.kind == "fingertip"
     touched = surface.base.mesh if tips else surface.mesh  # the faces "face" indexes
     tri = np.asarray(touched.vertices, dtype=float)[np.asarray(touched.faces)]

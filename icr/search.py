@@ -103,9 +103,11 @@ def _check_small_surface(surface, tolerances):
         )
 
 
-def _random_start(rng, candidates, n, wrenches, tolerances):
+def _random_start(rng, candidates, wrenches, tolerances):
+    """Seven distinct faces whose wrenches span R^6, and their barycentric matrix: random
+    draws, then a start built face by face (:func:`_spanning_start`)."""
     for _ in range(_START_ATTEMPTS):
-        faces = rng.choice(candidates, size=n, replace=False)
+        faces = rng.choice(candidates, size=7, replace=False)
         inv = simplex_inverse(wrenches[faces], tolerances)
         if inv is not None:
             return faces, inv
@@ -186,7 +188,7 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
     position = np.full(surface.n_faces, -1)
     position[cand] = np.arange(len(cand))
     visited: set[frozenset] = set()
-    faces, inv = _random_start(rng, cand, 7, w_all, tolerances)
+    faces, inv = _random_start(rng, cand, w_all, tolerances)
     visited.add(frozenset(faces.tolist()))
     distances, restarts = [], 0
     # the last centroid 1 % nearer the origin than the one before it (since the last start),
@@ -206,7 +208,7 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
             nearest, since = dist, 0
         elif since >= _STALL:  # wandering: start afresh
             restarts += 1
-            faces, inv = _random_start(rng, cand, 7, w_all, tolerances)
+            faces, inv = _random_start(rng, cand, w_all, tolerances)
             visited.add(frozenset(faces.tolist()))
             nearest, since = np.inf, 0
             continue
@@ -235,7 +237,7 @@ def _search_simplex(surface, rng, max_iterations, tolerances):
             new_inv = simplex_inverse(w_all[chosen], tolerances)
         if chosen is None or new_inv is None:
             restarts += 1
-            chosen, new_inv = _random_start(rng, cand, 7, w_all, tolerances)
+            chosen, new_inv = _random_start(rng, cand, w_all, tolerances)
             nearest, since = np.inf, 0
         visited.add(frozenset(chosen.tolist()))
         faces, inv = chosen, new_inv

@@ -114,7 +114,7 @@ def test_start_built_where_random_draws_do_not_span():
     flat[:, :3] = rng.normal(size=(5000, 3))  # three dimensions: 4 affinely independent at most
     wrenches = np.vstack([flat + 0.3, rng.normal(size=(10, 6))])
     # a random seven holds three of the ten others once in ~4e6 draws
-    faces, inv = _random_start(rng, np.arange(len(wrenches)), 7, wrenches, DEFAULT_TOLERANCES)
+    faces, inv = _random_start(rng, np.arange(len(wrenches)), wrenches, DEFAULT_TOLERANCES)
     assert len(set(faces.tolist())) == 7
     assert (faces >= 5000).sum() >= 3
     np.testing.assert_array_equal(inv, simplex_inverse(wrenches[faces], DEFAULT_TOLERANCES))
@@ -124,7 +124,7 @@ def test_start_built_where_random_draws_do_not_span():
     five = rng.normal(size=(300, 6))
     five[:, 5] = 0.2
     with pytest.raises(icr.NoForceClosureError, match="span only 5 of the 6 dimensions"):
-        _random_start(rng, np.arange(300), 7, five, DEFAULT_TOLERANCES)
+        _random_start(rng, np.arange(300), five, DEFAULT_TOLERANCES)
 
 
 def test_search_restarts_when_it_wanders(monkeypatch):

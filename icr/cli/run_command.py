@@ -50,8 +50,8 @@ def run(args) -> int:
 
     def grasps_bar():
         nonlocal bar
-        stage.close()
-        if bar is None:
+        if bar is None:  # the analysis's line gives way to it
+            stage.close()
             bar = tqdm(total=total, desc="grasps", unit="grasp", leave=False, disable=None)
         return bar
 
