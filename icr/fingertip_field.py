@@ -509,43 +509,123 @@ def _edge_extremes(ea, eb, corners, n_a, n_b):
 def feature_generator_table(object_mesh, triangles, features, reference_point, torque_length):
     """Wrenches whose convex hull, up to a positive scale, holds the wrench of every fingertip
     centred in each triangle and touching one of its features, as a
-    :class:`icr.generator_table.GeneratorTable`: three rows for a face or vertex feature, four
-    for an edge (its two contacts with its two directions).
+    :class:`icr.generator_table.GeneratorTable`.
 
-    A centre ``x`` in a triangle with corners ``x_l`` that touches
+    A centre ``x`` in a triangle that touches
 
-    - a face ``F``: the normal is ``F``'s, ``n_F``, and the torque ``(x - c) x n_F`` is linear
-      in ``x``: the three wrenches of ``(x_l, n_F)``;
-    - a vertex ``v``: the normal is ``(v - x) / |v - x|`` and the torque ``(v - c) x n`` is
-      linear in ``n``; ``v - x`` is a convex combination of the ``v - x_l``, so ``n`` is a
-      combination of their directions ``n_l`` with weights summing to at least one: the three
-      wrenches of ``(v, n_l)``;
+    - a face ``F``: ``x`` lies in ``F``'s prism (it projects inside ``F``), so in the polygon
+      ``P`` the prism cuts from the triangle; the normal is ``F``'s, ``n_F``, and the torque
+      ``(x - c) x n_F`` is linear in ``x``: the wrenches of ``(x_l, n_F)`` at ``P``'s corners
+      ``x_l``;
+    - a vertex ``v``: ``v`` is nearer ``x`` than the points of its edges, so
+      ``(x - v) . (w_j - v) <= 0`` for its neighbours ``w_j``, and ``x`` lies in the polygon
+      ``P`` those half-spaces cut from the triangle (:data:`MAX_VERTEX_PLANES` of them at
+      most: fewer only widen ``P``); the normal is ``(v - x) / |v - x|`` and the torque
+      ``(v - c) x n`` is linear in ``n``; ``v - x`` is a convex combination of the ``v - x_l``,
+      so ``n`` is a combination of their directions ``n_l`` with weights summing to at least
+      one: the wrenches of ``(v, n_l)``;
     - an edge: the contact ``p`` is ``x``'s projection on the edge and the normal lies between
       two extreme directions about it, both found on the part of the triangle that projects
       inside the edge (:func:`_edge_extremes`); the torque is bilinear in ``(p, n)``: the four
       wrenches of the two extreme contacts with the two extreme normals.
 
-    A combination with weights summing to ``s >= 1`` reaches ``s`` times as far along a zone
-    normal as their convex combination, so a zone test passed by every generator (at a positive
-    level) holds for all those contacts.
+    Where ``P`` comes out empty (rounding, for a feature found at a sample on its border) the
+    triangle's own corners stand for it. A combination with weights summing to ``s >= 1``
+    reaches ``s`` times as far along a zone normal as their convex combination, so a zone test
+    passed by every generator (at a positive level) holds for all those contacts.
     """
     from .generator_table import GeneratorTable
 
     f, k = features.shape[:2]
-    wrench, real, slots = _feature_wrenches(
+    wrench, keep, real = _feature_wrenches(
         object_mesh, triangles, features, reference_point, torque_length
     )
-    j = np.arange(4)
-    keep = (j < 3) | ((j == 3) & (slots[real, 0] == EDGE)[:, None])
     count = np.bincount(real // k, weights=keep.sum(axis=1), minlength=f).astype(np.int64)
     start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
     return GeneratorTable(wrench[keep], start, count)
 
 
+MAX_VERTEX_PLANES = 16
+"""Edges of a vertex whose half-spaces cut the part of a face from which it can be touched:
+any subset of these necessary conditions is still necessary, so a vertex of higher valence
+only gets a wider part."""
+
+
+def vertex_neighbours(object_mesh):
+    """The vertices sharing an edge with each vertex, as CSR ``(start, neighbours)``."""
+    return _per_mesh(object_mesh, _build_vertex_neighbours)
+
+
+def _build_vertex_neighbours(object_mesh):
+    edges = np.asarray(object_mesh.edges_unique, dtype=np.int64)
+    ends = np.concatenate([edges, edges[:, ::-1]])
+    ends = ends[np.argsort(ends[:, 0], kind="stable")]
+    n_v = len(object_mesh.vertices)
+    start = np.concatenate([[0], np.cumsum(np.bincount(ends[:, 0], minlength=n_v))])
+    return start.astype(np.int64), ends[:, 1].copy()
+
+
+def _polygon_slack(object_mesh) -> float:
+    from .convex_polygons import SLACK
+
+    return SLACK * float(np.linalg.norm(np.ptp(np.asarray(object_mesh.vertices), axis=0)))
+
+
+def face_prism_planes(object_mesh, faces, slack):
+    """The three half-spaces ``(normal (p, 3), offset (p,))`` whose intersection is each face's
+    prism (the points projecting inside it), each widened by ``slack``."""
+    h = np.asarray(object_mesh.vertices, dtype=float)[np.asarray(object_mesh.faces)[faces]]
+    n = np.asarray(object_mesh.face_normals, dtype=float)[faces]
+    planes = []
+    for k in range(3):
+        a, b, opp = h[:, k], h[:, (k + 1) % 3], h[:, (k + 2) % 3]
+        inward = cross(n, b - a)
+        inward *= np.sign(np.einsum("pd,pd->p", inward, opp - a))[:, None]
+        inward /= np.maximum(np.linalg.norm(inward, axis=1, keepdims=True), 1e-300)
+        planes.append((inward, slack - np.einsum("pd,pd->p", inward, a)))
+    return planes
+
+
+def vertex_cone_planes(object_mesh, verts, slack):
+    """The half-spaces ``(x - v) . (w_j - v) <= slack`` of each vertex's edges (at most
+    :data:`MAX_VERTEX_PLANES`; a missing one is ``0 . x + slack >= 0``), as ``(normal,
+    offset)`` pairs of ``normal . x + offset >= 0``."""
+    verts = np.asarray(verts, dtype=np.int64)
+    vertices = np.asarray(object_mesh.vertices, dtype=float)
+    start, neighbours = vertex_neighbours(object_mesh)
+    w = vertices[verts]
+    first = start[verts]
+    valence = start[verts + 1] - first
+    planes = []
+    for j in range(min(MAX_VERTEX_PLANES, int(valence.max()) if len(verts) else 0)):
+        has = valence > j
+        u = vertices[neighbours[np.where(has, first + j, 0)]] - w
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+        u = np.where(has[:, None], u, 0.0)
+        planes.append((-u, slack + np.einsum("pd,pd->p", u, w)))
+    return planes
+
+
+def _cut_corners(tri, planes):
+    """Each triangle's part inside its half-spaces, ``(p, m, 3)`` with a mask of its real
+    corners: the triangle itself where the part is empty."""
+    from .convex_polygons import clipped
+
+    poly, count, alive = clipped(tri, planes)
+    m = max(3, poly.shape[1])
+    out = np.zeros((len(tri), m, 3))
+    out[:, :3] = tri
+    mask = np.zeros((len(tri), m), dtype=bool)
+    mask[:, :3] = True
+    out[alive] = 0.0
+    out[alive, : poly.shape[1]] = poly
+    mask[alive] = np.arange(m)[None] < count[:, None]
+    return out, mask
+
+
 def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_length):
     """The generators of each real feature slot (:func:`feature_generator_table`):
-    ``(wrenches (r, 4, 6), real slot indices (r,), slots (f k, 3))``; a face or vertex feature
-    has three, its fourth row repeating its first."""
+    ``(wrenches (r, s, 6), which are real (r, s), real slot indices (r,))``."""
     verts = np.asarray(object_mesh.vertices, dtype=float)
     normals = -np.asarray(object_mesh.face_normals, dtype=float)  # inward
     c = np.asarray(reference_point, dtype=float)
@@ -568,20 +648,46 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     n_a, n_b = _lookup_edges(table, a[edges], b[edges], len(verts))
     coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
     face_normal[edges[coplanar]] = n_a[coplanar]
+    genuine_face = kind == FACE
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
-    gen_n = np.empty((len(kind), 4, 3))
-    gen_p = np.empty((len(kind), 4, 3))
-    # faces: (x_l, n_F), and the first again
+    slack = _polygon_slack(object_mesh)
+    # the part of the triangle each feature can be touched from (the triangle for the pieces
+    # of a flat patch, whose prism is the patch's)
+    corners = np.zeros((len(kind), 3, 3))
+    corners[:] = x[owner]
+    mask = np.ones((len(kind), 3), dtype=bool)
+    parts = []
+    at = np.flatnonzero(genuine_face)
+    if at.size:
+        parts.append(
+            (at, *_cut_corners(x[owner[at]], face_prism_planes(object_mesh, a[at], slack)))
+        )
+    at = np.flatnonzero(kind == VERTEX)
+    if at.size:
+        parts.append(
+            (at, *_cut_corners(x[owner[at]], vertex_cone_planes(object_mesh, a[at], slack)))
+        )
+    width = max([4] + [poly.shape[1] for _, poly, _ in parts])
+    points = np.zeros((len(kind), width, 3))
+    points[:, :3] = corners
+    real_row = np.zeros((len(kind), width), dtype=bool)
+    real_row[:, :3] = mask
+    for at, poly, m in parts:
+        points[at] = 0.0
+        points[at, : poly.shape[1]] = poly
+        real_row[at] = False
+        real_row[at, : poly.shape[1]] = m
+    gen_n = np.zeros((len(kind), width, 3))
+    gen_p = np.zeros((len(kind), width, 3))
+    # faces: (x_l, n_F) at the part's corners
     at = np.flatnonzero(kind == FACE)
     gen_n[at] = face_normal[at, None, :]
-    gen_p[at, :3] = x[owner[at]]
-    gen_p[at, 3] = gen_p[at, 0]
-    # vertices: (v, unit(v - x_l)), and the first again
+    gen_p[at] = points[at]
+    # vertices: (v, unit(v - x_l)) at the part's corners
     at = np.flatnonzero(kind == VERTEX)
     v = verts[a[at]]
-    dv = v[:, None, :] - x[owner[at]]
-    gen_n[at, :3] = dv / np.maximum(np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300)
-    gen_n[at, 3] = gen_n[at, 0]
+    dv = v[:, None, :] - points[at]
+    gen_n[at] = dv / np.maximum(np.linalg.norm(dv, axis=-1, keepdims=True), 1e-300)
     gen_p[at] = v[:, None, :]
     # edges: (p_lo | p_hi, the two extreme directions of P (p - x) over the triangle's part
     # whose projection falls on the edge)
@@ -590,9 +696,11 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
         p_lo, p_hi, u_lo, u_hi = _edge_extremes(
             verts[a[at]], verts[b[at]], x[owner[at]], n_a[~coplanar], n_b[~coplanar]
         )
-        gen_n[at] = np.stack([u_lo, u_hi, u_lo, u_hi], axis=1)
-        gen_p[at] = np.stack([p_lo, p_lo, p_hi, p_hi], axis=1)
-    wrench = np.empty((len(real), 4, 6))
+        gen_n[at, :4] = np.stack([u_lo, u_hi, u_lo, u_hi], axis=1)
+        gen_p[at, :4] = np.stack([p_lo, p_lo, p_hi, p_hi], axis=1)
+        real_row[at] = False
+        real_row[at, :4] = True
+    wrench = np.empty((len(real), width, 6))
     wrench[:, :, :3] = gen_n
     wrench[:, :, 3:] = cross(gen_p - c, gen_n) / float(torque_length)
-    return wrench, real, slots
+    return wrench, real_row, real

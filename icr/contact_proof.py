@@ -1,0 +1,318 @@
+"""Every object feature a fingertip centred anywhere on a triangle can touch, proven.
+
+:mod:`icr.fingertip_field` finds the features (faces, edges, vertices of the object) touched from
+a face of the surface of centres at 13 samples of it: a feature touched only between samples is
+missed. Here the set is proven: :func:`touchable_features` returns, for each triangle ``T``, a
+set that holds every feature on which the nearest object point of some centre ``x`` in ``T``
+lies. The argument:
+
+1. **An upper bound ``U`` on the distance over ``T``.** The distance to any one closed face is
+   convex, so over ``T`` it is largest at a corner: ``d(x) <= max_l dist(x_l, H)`` for every
+   object face ``H`` and every ``x`` in ``T``. ``U`` is the least of these over the faces
+   nearest ``T``'s corners and centroid, and of ``d(centroid) + rho`` (the distance is
+   1-Lipschitz; ``rho`` is ``T``'s largest corner distance from its centroid).
+2. **Every face within ``U``.** The nearest point ``p`` of ``x`` is at most ``U`` from ``x``, so
+   it lies on a face whose centroid is within ``U + rho + rho_H`` of ``T``'s centroid: a
+   k-d tree over the object's face centroids (scipy) finds all of them; faces far larger than
+   most are tested against every triangle.
+3. **Which features of those faces can be nearest.** ``p`` inside a face ``H`` needs ``x`` in
+   ``H``'s prism (its projection inside ``H``) at height at most ``U``; ``p`` inside an edge
+   needs ``x`` in the slab between the planes normal to the edge at its ends and in its wedge
+   (``(x - p) . u <= 0`` for the direction ``u`` into each of its faces, else a point of that
+   face is nearer), within ``U`` of the edge; ``p`` at a vertex ``w`` needs
+   ``(x - w) . (w_j - w) <= 0`` for its neighbours ``w_j`` (else a point of that edge is
+   nearer), within ``U`` of ``w``. Each condition but the distance is a half-space, so each
+   test clips ``T`` by them (a convex polygon) and measures the polygon's distance to the
+   feature. A feature failing a test is touched from no centre of ``T``; every other is kept.
+
+Each step only ever keeps more than it must (slack of ``1e-9`` of the object's size on every
+comparison), so the set is a superset of the true one, and the generators of
+:func:`icr.fingertip_field.feature_generator_table` for it span every contact wrench of a
+fingertip centred anywhere on ``T``: a zone test passed by them is a proof, not a sample
+(:func:`proven_reach`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from scipy.spatial import cKDTree
+
+from .arrays import cross, distinct
+from .convex_polygons import SLACK, clipped, least_excess, polygon_distance, unit_normals
+from .fingertip_field import (
+    EDGE,
+    FACE,
+    VERTEX,
+    _per_mesh,
+    closest_points,
+    face_prism_planes,
+    vertex_cone_planes,
+)
+
+_LARGE_FACES = 0.99
+"""Faces of radius above this quantile are tested against every triangle, not by the tree
+(a scan's few large faces would widen every query)."""
+
+
+def touchable_features(object_mesh, triangles) -> np.ndarray:
+    """Every feature of ``object_mesh`` on which the nearest point of some centre in each
+    triangle can lie, as ``(f, k, 3) int`` rows of :func:`icr.fingertip_field.features_of`'s form
+    (``(FACE, face, -1)``, ``(EDGE, a, b)`` with ``a < b``, ``(VERTEX, v, -1)``), padded with -1.
+
+    Parameters
+    ----------
+    object_mesh : trimesh.Trimesh
+    triangles : (f, 3, 3) float, metres
+        Faces of (an approximation of) the surface of fingertip centres, outside the object.
+    """
+    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    n_tri = len(tri)
+    if n_tri == 0:
+        return np.full((0, 1, 3), -1, dtype=np.int64)
+    geo = _per_mesh(object_mesh, _Geometry)
+    slack = SLACK * geo.size
+    centre = tri.mean(axis=1)
+    rho = np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)
+    bound, slope, level = _distance_bound(object_mesh, geo, tri, centre, rho)
+    bound = bound + slack
+    t_idx, h_idx = _faces_within(geo, centre, rho, bound)
+    keys = _candidate_keys(geo, t_idx, h_idx)
+    t_of, key = keys // geo.n_keys, keys % geo.n_keys
+    keep = np.zeros(len(key), dtype=bool)
+    is_face = key < geo.n_faces
+    is_edge = (key >= geo.n_faces) & (key < geo.n_faces + geo.n_edges)
+    is_vertex = key >= geo.n_faces + geo.n_edges
+    at = np.flatnonzero(is_face)
+    keep[at] = _face_test(object_mesh, geo, tri[t_of[at]], key[at], (slope, level, t_of[at]), slack)
+    at = np.flatnonzero(is_edge)
+    keep[at] = _edge_test(
+        object_mesh,
+        geo,
+        tri[t_of[at]],
+        key[at] - geo.n_faces,
+        bound[t_of[at]],
+        (slope, level, t_of[at]),
+        slack,
+    )
+    at = np.flatnonzero(is_vertex)
+    keep[at] = _vertex_test(
+        object_mesh,
+        geo,
+        tri[t_of[at]],
+        key[at] - geo.n_faces - geo.n_edges,
+        bound[t_of[at]],
+        (slope, level, t_of[at]),
+        slack,
+    )
+    t_of, key = t_of[keep], key[keep]
+    rows = np.full((len(key), 3), -1, dtype=np.int64)
+    face = key < geo.n_faces
+    rows[face, 0], rows[face, 1] = FACE, key[face]
+    edge = (key >= geo.n_faces) & (key < geo.n_faces + geo.n_edges)
+    rows[edge, 0] = EDGE
+    rows[edge, 1:] = geo.edges[key[edge] - geo.n_faces]
+    vert = key >= geo.n_faces + geo.n_edges
+    rows[vert, 0], rows[vert, 1] = VERTEX, key[vert] - geo.n_faces - geo.n_edges
+    counts = np.bincount(t_of, minlength=n_tri)
+    out = np.full((n_tri, max(int(counts.max()), 1), 3), -1, dtype=np.int64)
+    slot = np.arange(len(key)) - np.repeat(np.cumsum(counts) - counts, counts)
+    out[t_of, slot] = rows
+    return out
+
+
+def proven_reach(object_mesh, triangles, zone_normals, reference_point, torque_length):
+    """The least ``a . w`` over every contact wrench ``w`` of a fingertip centred anywhere on
+    each triangle and every normal ``a`` of its zone, bounded below exactly: over the
+    generators of every touchable feature (:func:`touchable_features`), ``(f,) float``.
+
+    ``zone_normals`` is ``(z, 6)`` (one zone for every triangle) or ``(f, z, 6)``."""
+    from .fingertip_field import feature_generator_table
+
+    tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
+    if len(tri) == 0:
+        return np.zeros(0)
+    features = touchable_features(object_mesh, tri)
+    table = feature_generator_table(object_mesh, tri, features, reference_point, torque_length)
+    rows, begin = table.gathered(np.arange(len(tri)))
+    a = np.asarray(zone_normals, dtype=float)
+    if a.ndim == 2:
+        reach = (rows @ a.T).min(axis=1)
+    else:
+        owner = np.repeat(np.arange(len(tri)), table.count)
+        reach = np.einsum("rd,rzd->rz", rows, a[owner]).min(axis=1)
+    return np.minimum.reduceat(reach, begin)
+
+
+class _Geometry:
+    """What the tests ask of an object mesh, built once per mesh."""
+
+    def __init__(self, mesh):
+        self.vertices = np.asarray(mesh.vertices, dtype=float)
+        self.faces = np.asarray(mesh.faces, dtype=np.int64)
+        self.triangles = self.vertices[self.faces]
+        self.size = float(np.linalg.norm(np.ptp(self.vertices, axis=0)))
+        self.n_faces = len(self.faces)
+        self.edges = np.asarray(mesh.edges_unique, dtype=np.int64)  # (e, 2), a < b
+        self.n_edges = len(self.edges)
+        self.n_keys = self.n_faces + self.n_edges + len(self.vertices)
+        self.face_edges = np.asarray(mesh.faces_unique_edges, dtype=np.int64)  # (f, 3)
+        self.normals = np.asarray(mesh.face_normals, dtype=float)  # outward
+        self.centres = self.triangles.mean(axis=1)
+        self.radii = np.linalg.norm(self.triangles - self.centres[:, None], axis=2).max(axis=1)
+        cut = float(np.quantile(self.radii, _LARGE_FACES))
+        small = self.radii <= cut
+        self.cut = cut
+        self.small = np.flatnonzero(small)
+        self.large = np.flatnonzero(~small)
+        self.tree = cKDTree(self.centres[self.small])
+        # each edge's faces (two at most; an edge of more gets no wedge planes)
+        directed = np.asarray(mesh.edges_unique_inverse, dtype=np.int64)
+        owner = np.arange(len(directed)) // 3
+        counts = np.bincount(directed, minlength=self.n_edges)
+        order = np.argsort(directed, kind="stable")
+        first = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self.edge_faces = np.full((self.n_edges, 2), -1, dtype=np.int64)
+        two = counts <= 2
+        self.edge_faces[two, 0] = owner[order[first[two]]]
+        second = two & (counts == 2)
+        self.edge_faces[second, 1] = owner[order[first[second] + 1]]
+
+
+def _distance_bound(object_mesh, geo, tri, centre, rho):
+    """Upper bounds on the distance to the object over each triangle: a constant ``U`` and
+    affine ones, ``(U (f,), g (f, j, 3), g0 (f, j))`` with ``d(x) <= g . x + g0`` on the
+    triangle for each ``j``.
+
+    The distance to one closed object face is convex, so on the triangle it lies below its
+    interpolation between the corners (an affine function); ``j`` runs over the faces nearest
+    the centroid and each corner. ``U`` is the least of those functions' largest corner values
+    and of ``d(centroid) + rho`` (the distance is 1-Lipschitz)."""
+    n = len(tri)
+    faces, near = closest_points(object_mesh, np.vstack([centre, tri.reshape(-1, 3)]))
+    bound = np.linalg.norm(near[:n] - centre, axis=1) + rho
+    nearest = np.column_stack([faces[:n], faces[n:].reshape(n, 3)])
+    # the gradient in the triangle's plane of the affine function with given corner values
+    e = np.stack([tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]], axis=2)  # (f, 3, 2)
+    gram = np.einsum("fdi,fdj->fij", e, e)
+    pinv = np.linalg.solve(gram, np.transpose(e, (0, 2, 1)))  # (f, 2, 3)
+    g = np.empty((n, nearest.shape[1], 3))
+    g0 = np.empty((n, nearest.shape[1]))
+    for j in range(nearest.shape[1]):
+        h = geo.triangles[nearest[:, j]]
+        d = np.empty((n, 3))
+        for corner in range(3):
+            q = trimesh.triangles.closest_point(h, tri[:, corner])
+            d[:, corner] = np.linalg.norm(q - tri[:, corner], axis=1)
+        bound = np.minimum(bound, d.max(axis=1))
+        g[:, j] = np.einsum("fi,fid->fd", d[:, 1:] - d[:, :1], pinv)
+        g0[:, j] = d[:, 0] - np.einsum("fd,fd->f", g[:, j], tri[:, 0])
+    return bound, g, g0
+
+
+def _faces_within(geo, centre, rho, bound):
+    """Pairs ``(triangle, object face)`` whose centroids lie within ``U + rho + rho_H``: a
+    superset of the faces within ``U`` of each triangle."""
+    reach = bound + rho
+    lists = geo.tree.query_ball_point(centre, reach + geo.cut, return_sorted=False)
+    counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
+    t_idx = np.repeat(np.arange(len(centre)), counts)
+    h_idx = geo.small[
+        np.fromiter((i for x in lists for i in x), dtype=np.int64, count=counts.sum())
+    ]
+    if geo.large.size:
+        for lo in range(0, len(centre), 2048):
+            hi = min(lo + 2048, len(centre))
+            d = np.linalg.norm(centre[lo:hi, None] - geo.centres[geo.large][None], axis=2)
+            tt, hh = np.nonzero(d <= reach[lo:hi, None] + geo.radii[geo.large][None])
+            t_idx = np.concatenate([t_idx, tt + lo])
+            h_idx = np.concatenate([h_idx, geo.large[hh]])
+    gap = np.linalg.norm(centre[t_idx] - geo.centres[h_idx], axis=1)
+    near = gap <= reach[t_idx] + geo.radii[h_idx]
+    return t_idx[near], h_idx[near]
+
+
+def _candidate_keys(geo, t_idx, h_idx) -> np.ndarray:
+    """The distinct ``(triangle, feature)`` keys of the candidate faces' features: each face,
+    its three edges and its three vertices, as ``triangle * n_keys + feature``."""
+    feats = np.column_stack(
+        [
+            h_idx,
+            geo.n_faces + geo.face_edges[h_idx],
+            geo.n_faces + geo.n_edges + geo.faces[h_idx],
+        ]
+    )
+    return distinct(t_idx[:, None] * geo.n_keys + feats)
+
+
+def _face_test(mesh, geo, tri, faces, affine, slack) -> np.ndarray:
+    """A centre in each triangle can lie in the prism of the object face, its distance to the
+    face's plane below each affine bound on the distance to the object."""
+    planes = face_prism_planes(mesh, faces, slack)
+    n = geo.normals[faces]
+    level = np.einsum("pd,pd->p", n, geo.triangles[faces, 0])
+    slope, offset, owner = affine
+    for j in range(slope.shape[1]):  # |n . x - level| <= g . x + g0
+        g, g0 = slope[owner, j], offset[owner, j]
+        planes.append((g - n, g0 + level + slack))
+        planes.append((g + n, g0 - level + slack))
+    keep = np.zeros(len(tri), dtype=bool)
+    keep[clipped(tri, planes)[2]] = True
+    return keep
+
+
+def _within(tri, a, b, bound, affine, slack, planes) -> np.ndarray:
+    """Some point of each triangle within the half-spaces lies within ``U`` of the segment
+    ``a b`` (first the whole triangle's distance, which most candidates fail, then the clipped
+    polygon's) and no farther from its line (a point where ``a == b``) than each affine bound
+    on the distance to the object allows."""
+    normal = unit_normals(tri)
+    count = np.full(len(tri), 3, dtype=np.int64)
+    near = polygon_distance(tri, count, normal, a, b, slack) <= bound + slack
+    at = np.flatnonzero(near)
+    poly, count, alive = clipped(tri[at], [(u[at], o[at]) for u, o in planes])
+    at = at[alive]
+    near[:] = False
+    close = polygon_distance(poly, count, normal[at], a[at], b[at], slack) <= bound[at] + slack
+    at, poly, count = at[close], poly[close], count[close]
+    slope, offset, owner = affine
+    line = b[at] - a[at]
+    line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), 1e-300)
+    for j in range(slope.shape[1]):
+        g, g0 = slope[owner[at], j], offset[owner[at], j]
+        low = least_excess(poly, count, normal[at], a[at], line, g, g0, slack)
+        ok = low <= 2 * (bound[at] + slack) * slack
+        at, poly, count, line = at[ok], poly[ok], count[ok], line[ok]
+    near[at] = True
+    return near
+
+
+def _edge_test(mesh, geo, tri, edges, bound, affine, slack) -> np.ndarray:
+    """A centre in each triangle can have its nearest point inside the edge: in the edge's
+    slab and wedge, within ``U`` of it."""
+    a = geo.vertices[geo.edges[edges, 0]]
+    b = geo.vertices[geo.edges[edges, 1]]
+    e = b - a
+    e /= np.maximum(np.linalg.norm(e, axis=1, keepdims=True), 1e-300)
+    planes = [
+        (e, slack - np.einsum("pd,pd->p", e, a)),
+        (-e, slack + np.einsum("pd,pd->p", e, b)),
+    ]
+    for side in range(2):
+        face = geo.edge_faces[edges, side]
+        corners = geo.triangles[np.maximum(face, 0)]
+        # the corner of the face off the edge
+        off = np.abs(cross(corners - a[:, None], e[:, None])).sum(axis=2)
+        u = corners[np.arange(len(a)), np.argmax(off, axis=1)] - a
+        u -= np.einsum("pd,pd->p", u, e)[:, None] * e
+        u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+        u = np.where((face >= 0)[:, None], u, 0.0)
+        planes.append((-u, slack + np.einsum("pd,pd->p", u, a)))
+    return _within(tri, a, b, bound, affine, slack, planes)
+
+
+def _vertex_test(mesh, geo, tri, verts, bound, affine, slack) -> np.ndarray:
+    """A centre in each triangle can have the vertex as its nearest point: on the vertex's
+    side of the plane normal to each of its edges, within ``U`` of it."""
+    w = geo.vertices[verts]
+    return _within(tri, w, w, bound, affine, slack, vertex_cone_planes(mesh, verts, slack))
