@@ -76,9 +76,13 @@ def touchable_features(object_mesh, triangles) -> np.ndarray:
     rho = np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)
     bound, slope, level = _distance_bound(object_mesh, geo, tri, centre, rho)
     bound = bound + slack
-    t_idx, h_idx = _faces_within(geo, centre, rho, bound)
+    t_idx, h_idx = _faces_within(geo, centre, rho, bound, unit_normals(tri))
     keys = _candidate_keys(geo, t_idx, h_idx)
     t_of, key = keys // geo.n_keys, keys % geo.n_keys
+    near = key < geo.n_faces  # the faces' own bound was their pair's
+    at = np.flatnonzero(~near)
+    near[at] = _may_reach(geo, tri, centre, rho, bound, t_of[at], key[at])
+    t_of, key = t_of[near], key[near]
     keep = np.zeros(len(key), dtype=bool)
     is_face = key < geo.n_faces
     is_edge = (key >= geo.n_faces) & (key < geo.n_faces + geo.n_edges)
@@ -210,16 +214,23 @@ def _distance_bound(object_mesh, geo, tri, centre, rho):
     return bound, g, g0
 
 
-def _faces_within(geo, centre, rho, bound):
+def _faces_within(geo, centre, rho, bound, normals):
     """Pairs ``(triangle, object face)`` whose centroids lie within ``U + rho + rho_H``: a
     superset of the faces within ``U`` of each triangle."""
     reach = bound + rho
-    lists = geo.tree.query_ball_point(centre, reach + geo.cut, return_sorted=False)
-    counts = np.fromiter((len(x) for x in lists), dtype=np.int64, count=len(lists))
-    t_idx = np.repeat(np.arange(len(centre)), counts)
-    h_idx = geo.small[
-        np.fromiter((i for x in lists for i in x), dtype=np.int64, count=counts.sum())
-    ]
+    # every pair within the widest reach at once (C-level, no per-point lists), by chunks of
+    # triangles so that the pairs of a widest reach stay few
+    t_parts, h_parts = [], []
+    order = np.argsort(reach)
+    for lo in range(0, len(order), 4096):
+        part = order[lo : lo + 4096]
+        pairs = cKDTree(centre[part]).sparse_distance_matrix(
+            geo.tree, float(reach[part].max() + geo.cut), output_type="ndarray"
+        )
+        t_parts.append(part[pairs["i"]])
+        h_parts.append(geo.small[pairs["j"]])
+    t_idx = np.concatenate(t_parts).astype(np.int64)
+    h_idx = np.concatenate(h_parts).astype(np.int64)
     if geo.large.size:
         for lo in range(0, len(centre), 2048):
             hi = min(lo + 2048, len(centre))
@@ -229,7 +240,53 @@ def _faces_within(geo, centre, rho, bound):
             h_idx = np.concatenate([h_idx, geo.large[hh]])
     gap = np.linalg.norm(centre[t_idx] - geo.centres[h_idx], axis=1)
     near = gap <= reach[t_idx] + geo.radii[h_idx]
+    t_idx, h_idx = t_idx[near], h_idx[near]
+    # the bound of _may_reach, with the face's corners' heights
+    normal = normals[t_idx]
+    rel = geo.triangles[h_idx] - centre[t_idx][:, None]
+    h = np.einsum("pkd,pd->pk", rel, normal)
+    height = np.where((h > 0).all(axis=1) | (h < 0).all(axis=1), np.abs(h).min(axis=1), 0.0)
+    shadow = geo.centres[h_idx] - centre[t_idx]
+    shadow -= np.einsum("pd,pd->p", shadow, normal)[:, None] * normal
+    across = np.maximum(np.linalg.norm(shadow, axis=1) - rho[t_idx] - geo.radii[h_idx], 0.0)
+    near = height**2 + across**2 <= bound[t_idx] ** 2
     return t_idx[near], h_idx[near]
+
+
+def _may_reach(geo, tri, centre, rho, bound, t_of, key) -> np.ndarray:
+    """Whether each candidate feature may come within ``U`` of its triangle, by a lower bound
+    on their distance: its points' height over the triangle's plane and, across the plane,
+    the distance of their shadow from the triangle's centroid less the triangle's radius (the
+    two parts of one point pair's distance, so ``h^2 + s^2 <= d^2``). Cheaper than the exact
+    distances and as tight on a smooth patch, where most candidates lie beside the triangle."""
+    normal = unit_normals(tri)[t_of]
+    origin = centre[t_of]
+    n_f, n_e = geo.n_faces, geo.n_edges
+    # each feature as a segment (a face: its bounding circle about its centroid)
+    a = np.empty((len(key), 3))
+    b = np.empty((len(key), 3))
+    extra = np.zeros(len(key))
+    face = key < n_f
+    a[face] = b[face] = geo.centres[key[face]]
+    extra[face] = geo.radii[key[face]]
+    edge = (key >= n_f) & (key < n_f + n_e)
+    ends = geo.edges[key[edge] - n_f]
+    a[edge], b[edge] = geo.vertices[ends[:, 0]], geo.vertices[ends[:, 1]]
+    vert = key >= n_f + n_e
+    a[vert] = b[vert] = geo.vertices[key[vert] - n_f - n_e]
+    ha = np.einsum("pd,pd->p", a - origin, normal)
+    hb = np.einsum("pd,pd->p", b - origin, normal)
+    height = np.where(ha * hb > 0, np.minimum(np.abs(ha), np.abs(hb)), 0.0)
+    height = np.maximum(height - extra, 0.0)
+    sa = a - origin - ha[:, None] * normal  # shadows relative to the centroid
+    sb = b - origin - hb[:, None] * normal
+    d = sb - sa
+    t = np.clip(
+        -np.einsum("pd,pd->p", sa, d) / np.maximum(np.einsum("pd,pd->p", d, d), 1e-300), 0, 1
+    )
+    across = np.linalg.norm(sa + t[:, None] * d, axis=1) - rho[t_of] - extra
+    across = np.maximum(across, 0.0)
+    return height**2 + across**2 <= bound[t_of] ** 2
 
 
 def _candidate_keys(geo, t_idx, h_idx) -> np.ndarray:

@@ -273,6 +273,7 @@ def contact_sets(
     coplanar: bool = True,
     reference_point=None,
     torque_length: float = 1.0,
+    clip: bool = True,
 ) -> ContactSets:
     """The object faces touched by fingertips centred on each of the given faces.
 
@@ -297,6 +298,9 @@ def contact_sets(
 
     reference_point, torque_length : optional
         With a reference point, the feature generators are computed too.
+    clip : bool
+        Generators from the part of the face each feature can be touched from
+        (:func:`feature_generator_table`); without, from the whole face.
 
     Returns
     -------
@@ -336,7 +340,9 @@ def contact_sets(
     normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
     table = None
     if reference_point is not None:
-        table = feature_generator_table(object_mesh, tri, features, reference_point, torque_length)
+        table = feature_generator_table(
+            object_mesh, tri, features, reference_point, torque_length, clip=clip
+        )
     return ContactSets(
         touched=touched,
         centroid_contacts=cent,
@@ -506,7 +512,9 @@ def _edge_extremes(ea, eb, corners, n_a, n_b):
     )
 
 
-def feature_generator_table(object_mesh, triangles, features, reference_point, torque_length):
+def feature_generator_table(
+    object_mesh, triangles, features, reference_point, torque_length, *, clip: bool = True
+):
     """Wrenches whose convex hull, up to a positive scale, holds the wrench of every fingertip
     centred in each triangle and touching one of its features, as a
     :class:`icr.generator_table.GeneratorTable`.
@@ -530,15 +538,17 @@ def feature_generator_table(object_mesh, triangles, features, reference_point, t
       wrenches of the two extreme contacts with the two extreme normals.
 
     Where ``P`` comes out empty (rounding, for a feature found at a sample on its border) the
-    triangle's own corners stand for it. A combination with weights summing to ``s >= 1``
-    reaches ``s`` times as far along a zone normal as their convex combination, so a zone test
-    passed by every generator (at a positive level) holds for all those contacts.
+    triangle's own corners stand for it, and without ``clip`` they stand for it always (wider
+    cones, as the searches' estimates had them before the parts were cut). A combination with
+    weights summing to ``s >= 1`` reaches ``s`` times as far along a zone normal as their
+    convex combination, so a zone test passed by every generator (at a positive level) holds
+    for all those contacts.
     """
     from .generator_table import GeneratorTable
 
     f, k = features.shape[:2]
     wrench, keep, real = _feature_wrenches(
-        object_mesh, triangles, features, reference_point, torque_length
+        object_mesh, triangles, features, reference_point, torque_length, clip
     )
     count = np.bincount(real // k, weights=keep.sum(axis=1), minlength=f).astype(np.int64)
     start = np.concatenate([[0], np.cumsum(count)[:-1]]).astype(np.int64)
@@ -623,7 +633,7 @@ def _cut_corners(tri, planes):
     return out, mask
 
 
-def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_length):
+def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_length, clip):
     """The generators of each real feature slot (:func:`feature_generator_table`):
     ``(wrenches (r, s, 6), which are real (r, s), real slot indices (r,))``."""
     verts = np.asarray(object_mesh.vertices, dtype=float)
@@ -657,12 +667,12 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     corners[:] = x[owner]
     mask = np.ones((len(kind), 3), dtype=bool)
     parts = []
-    at = np.flatnonzero(genuine_face)
+    at = np.flatnonzero(genuine_face & clip)
     if at.size:
         parts.append(
             (at, *_cut_corners(x[owner[at]], face_prism_planes(object_mesh, a[at], slack)))
         )
-    at = np.flatnonzero(kind == VERTEX)
+    at = np.flatnonzero((kind == VERTEX) & clip)
     if at.size:
         parts.append(
             (at, *_cut_corners(x[owner[at]], vertex_cone_planes(object_mesh, a[at], slack)))

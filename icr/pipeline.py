@@ -30,9 +30,11 @@ STAGES = (
     "tolerance objective",
     "certification",
     "fingertips kept apart",
+    "proof of every contact",
 )
 """How the steps of :func:`run_pipeline` reported to its ``stage`` begin, in order (the
-tolerance objective and the separation of fingertips only where they run)."""
+tolerance objective, the separation of fingertips and the proof of their contacts only where
+they run)."""
 AUTO_EDGE_FRACTION = 1 / 60  # face coverage refines faces longer than this times the diagonal
 
 
@@ -199,6 +201,7 @@ def run_pipeline(
         )
     widening = None
     separation = None  # fingertips' regions cut apart (icr.widening.kept_apart)
+    proof = None  # fingertips' contacts proven (icr.widening.proven)
     grasp, final, aims = opt.grasp, regions, None
     timings = {"fc_search": search.seconds, "optimization": opt.seconds, "regions": regions.seconds}
     initial, optimal = search.grasp, opt.grasp
@@ -247,6 +250,15 @@ def run_pipeline(
                 "tolerance_before_m": _finite(before),
                 "tolerance_after_m": _finite(cert.aims.min_radius),
             }
+            # every contact of every region face proven in its zone, not only sampled
+            from .widening import proven
+
+            report(stage, STAGES[6])
+            before = cert.aims.min_radius
+            cert, proof = proven(cert)
+            timings["proof"] = proof.pop("seconds")
+            proof["tolerance_before_m"] = _finite(before)
+            proof["tolerance_after_m"] = _finite(cert.aims.min_radius)
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
     notes = list(surface.warnings)
@@ -269,6 +281,8 @@ def run_pipeline(
         history["effort"] = effort
     if separation is not None:
         history["separation"] = separation
+    if proof is not None:
+        history["proof"] = proof
     patches = None
     if surface.touched is not None:  # the object faces each region's fingertip touches
         t = surface.touched

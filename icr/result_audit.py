@@ -17,9 +17,11 @@ the analysed surface and the object as analysed, read back and checked by hash
   points of them), each contact's wrench rebuilt the way the README states the guarantee
   (point contacts: the face's normal; fingertips: the nearest object point, libigl), each
   grasp's quality from qhull's hull, and each contact checked against its region's zone
-  normals (``a . w >= min_quality``). The zones are shown to imply the guarantee; that every
-  contact of every region lies in its zone is sampled, so a false claim there can be found,
-  not excluded.
+  normals (``a . w >= min_quality``).
+- :func:`prove_zones` (part of :func:`audit`, face coverage): that every contact of every
+  region face lies in its zone, proven rather than sampled. With the zones shown to imply the
+  guarantee, that proves it: any grasp with one contact in each region has quality at least
+  ``min_quality``.
 """
 
 from __future__ import annotations
@@ -75,6 +77,11 @@ class AuditReport:
     aims_checked : int
         The fingers whose ``aim_contacts`` (contact point, push direction, touching centre)
         were checked against the aim points (0 when the file has none).
+    proven_lowest : float or None
+        The least ``a . w`` proven over every contact of every region face and its region's
+        zone normals (:func:`prove_zones`); None when the file has no zones.
+    proven_faces : int
+        The region faces it was proven over.
     """
 
     grasp_quality: float
@@ -86,12 +93,15 @@ class AuditReport:
     finger_radius_m: float = 0.0
     zones_shown: str | None = None
     aims_checked: int = 0
+    proven_lowest: float | None = None
+    proven_faces: int = 0
 
     @property
     def holds(self) -> bool:
         floor = self.min_quality * (1 - RELATIVE) - 1e-12
         zones = self.zone_lowest is None or self.zone_lowest >= floor
-        return self.lowest >= floor and zones
+        proof = self.proven_lowest is None or self.proven_lowest >= floor
+        return self.lowest >= floor and zones and proof
 
 
 def _quality(wrenches) -> float:
@@ -368,6 +378,33 @@ def _check_aim_contacts(result, surface, path) -> None:
         _fail(path, f"aim contact {i} is not where a finger aimed at aim point {i} touches")
 
 
+def prove_zones(result, surface) -> tuple[float, int]:
+    """The least ``a . w`` over every contact ``w`` of every region face and every normal ``a``
+    of its region's zone, bounded below exactly, and the number of faces: with fingertips over
+    every object feature a fingertip centred anywhere on the face can touch
+    (:func:`icr.contact_proof.proven_reach`); with point contacts over the face's corners (its
+    normal is fixed and its torque linear across it)."""
+    tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
+    c = np.asarray(surface.reference_point, dtype=float)
+    lam = float(surface.torque_length)
+    lowest, n = math.inf, 0
+    for region, zone in zip(result.regions, result.zone_normals, strict=True):
+        faces = np.asarray(region, dtype=np.int64)
+        a = np.asarray(zone, dtype=float).reshape(-1, 6)
+        if surface.kind == "fingertip":
+            from .contact_proof import proven_reach
+
+            reach = proven_reach(surface.base.mesh, tri[faces], a, c, lam)
+        else:
+            n_f = np.repeat(surface.normals[faces], 3, axis=0)
+            x = tri[faces].reshape(-1, 3)
+            w = np.hstack([n_f, np.cross(x - c, n_f) / lam])
+            reach = (w @ a.T).min(axis=1)
+        lowest = min(lowest, float(reach.min()))
+        n += len(faces)
+    return lowest, n
+
+
 def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
     """Check a result file from its files: :func:`check_consistency`, the summary, and
     ``samples`` grasps from the regions (a third at face corners, the rest at random points of
@@ -413,6 +450,9 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
             zone_lowest = min(
                 zone_lowest, min(float((z @ wi).min()) for z, wi in zip(zones, w, strict=True))
             )
+    proven_lowest, proven_faces = None, 0
+    if zones is not None and result.coverage == "face":
+        proven_lowest, proven_faces = prove_zones(result, surface)
     return AuditReport(
         grasp_quality=rebuilt,
         tolerance_m=tolerance,
@@ -423,4 +463,6 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
         finger_radius_m=float(result.finger_radius),
         zones_shown=shown,
         aims_checked=len(result.aim_contacts or ()),  # by check_consistency, or it raised
+        proven_lowest=proven_lowest,
+        proven_faces=proven_faces,
     )

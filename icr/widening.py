@@ -902,6 +902,67 @@ def kept_apart(cert: Certified, rounds: int = 4) -> tuple[Certified, int]:
     return cert, removed
 
 
+def proven(cert: Certified) -> tuple[Certified, dict]:
+    """Certified regions on a surface of fingertip centres with the guarantee proven for every
+    face: each region face's contacts are bounded over every object feature a fingertip
+    centred anywhere on it can touch (:func:`icr.contact_proof.proven_reach`), not only those
+    its samples found, and a face whose bound falls below ``Q_r`` in its zone is removed (the
+    aim points then measured again, as :func:`kept_apart` does). Returns the regions and what
+    the proof found: ``{"faces", "faces_removed", "least_bound_over_q_r", "seconds"}`` (the
+    least bound among all faces proven, before any was removed).
+
+    Raises
+    ------
+    RegionError
+        A grasp's own face is not proven.
+    """
+    from .contact_proof import proven_reach
+    from .errors import RegionError
+    from .positioning import boundary_distance
+
+    t0 = time.perf_counter()
+    surface, regions = cert.surface, cert.regions
+    tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
+    q_r = float(regions.min_quality)
+    kept, removed, least, total = [], 0, np.inf, 0
+    for k, region in enumerate(regions.faces):
+        r = np.asarray(region, dtype=np.int64)
+        reach = proven_reach(
+            surface.base.mesh,
+            tri[r],
+            np.asarray(regions.zone_normals[k]),
+            surface.reference_point,
+            surface.torque_length,
+        )
+        total += len(r)
+        least = min(least, float(reach.min()) / q_r)
+        ok = reach >= q_r
+        if not ok[0]:
+            raise RegionError(
+                f"the contacts of finger {k}'s own face reach only {reach[0] / q_r:.4g} Q_r once "
+                "every object feature a fingertip centred on it can touch is counted; use a "
+                "smaller finger radius or point contacts"
+            )
+        removed += int((~ok).sum())
+        kept.append(tuple(int(f) for f in r[ok]))
+    found = {
+        "faces": total,
+        "faces_removed": removed,
+        "least_bound_over_q_r": least,
+        "seconds": time.perf_counter() - t0,
+    }
+    if removed == 0:
+        return cert, found
+    aims = cert.aims
+    if all(int(f) in set(r) for f, r in zip(aims.faces, kept, strict=True)):
+        radii = [boundary_distance(surface, x, r) for x, r in zip(aims.points, kept, strict=True)]
+        aims = replace(aims, radii=np.array(radii, dtype=float))
+    else:
+        aims = aim_points(surface, kept)
+    found["seconds"] = time.perf_counter() - t0
+    return replace(cert, regions=replace(regions, faces=tuple(kept)), aims=aims), found
+
+
 def _apart_beside_seeds(surface, faces, aims) -> float:
     """The clearance's lower bound of the regions beside their first faces, along the lines of
     ``aims`` (:func:`icr.positioning.clearance_beside_seeds`)."""

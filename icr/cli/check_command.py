@@ -11,12 +11,13 @@ from .common import mm, positive_int
 def add_parser(sub):
     c = sub.add_parser(
         "check",
-        help="check a result against its files: fields, aim points, sampled grasps",
+        help="check a result against its files: fields, aim points, sampled grasps, proof",
         description="Read a result and its files back (checked by hash), check that its fields "
         "agree with each other and with the analysed surface, re-measure the tolerance about "
         "the aim points, and rebuild the quality of grasps sampled from the regions "
-        "(qhull; fingertips touch their nearest object points). Exit 1 if a sampled grasp "
-        "falls below Q_r (2 if the files do not match).",
+        "(qhull; fingertips touch their nearest object points), and prove that every contact "
+        "of every region face lies in its zone. Exit 1 if a sampled grasp or the proof falls "
+        "below Q_r (2 if the files do not match).",
     )
     c.add_argument("result", help="an icr-result/2 file")
     c.add_argument("--samples", type=positive_int, default=500, help="grasps sampled (default 500)")
@@ -63,11 +64,24 @@ def run(args) -> int:
             f"zones       least a . w over the sampled contacts and their regions' zone normals: "
             f"{report.zone_lowest:.6g} (each zone claims at least Q_r)"
         )
+    if report.proven_lowest is not None:
+        over = (
+            "every object feature a fingertip centred on them can touch"
+            if report.finger_radius_m > 0
+            else "their corners (point contacts: a face's wrenches are linear across it)"
+        )
+        verdict = "at least" if report.proven_lowest >= report.min_quality * (1 - 1e-6) else "BELOW"
+        print(
+            f"proof       every contact of the {report.proven_faces} region faces reaches "
+            f"{report.proven_lowest:.6g} along its zone's normals, {verdict} Q_r = "
+            f"{report.min_quality:.6g} (bounded over {over})"
+        )
     if not report.holds:
         print(
             f"icr: error: a grasp or contact from the regions of {args.result} falls below the "
             f"claimed Q_r = {report.min_quality:.6g} (grasp quality {report.lowest:.6g}"
             + ("" if report.zone_lowest is None else f", zone reach {report.zone_lowest:.6g}")
+            + ("" if report.proven_lowest is None else f", proven {report.proven_lowest:.6g}")
             + "): do not trust this result",
             file=sys.stderr,
         )

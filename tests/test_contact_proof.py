@@ -1,0 +1,169 @@
+"""The proof of which object features a fingertip centred on a face can touch, against brute
+force: libigl's exact nearest points at many points of each face."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+
+import icr
+from icr.contact_proof import proven_reach, touchable_features
+from icr.convex_polygons import clip, least_excess, polygon_distance, segment_distance
+from icr.fingertip_field import closest_points, contact_sets, features_of
+
+from .conftest import MODELS, shared_mesh
+
+
+def _rows(features):
+    return [set(map(tuple, f[f[:, 0] >= 0].tolist())) for f in features]
+
+
+def _dense(obj, tri, rng, m):
+    """The features touched at ``m`` random points of each triangle and its corners."""
+    bary = rng.dirichlet(np.ones(3), size=(len(tri), m))
+    bary[:, :3] = np.eye(3)
+    x = np.einsum("fmk,fkd->fmd", bary, tri).reshape(-1, 3)
+    faces, near = closest_points(obj, x)
+    return x, near, features_of(obj, near, faces).reshape(len(tri), m, 3)
+
+
+@pytest.fixture(scope="module")
+def knight_tips():
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return icr.load_surface(MODELS / "knight.obj").with_fingertips(0.0044)
+
+
+@pytest.mark.parametrize("name", ["knight", "mug"])
+def test_every_feature_touched_is_proven_touchable(name, knight_tips):
+    """At 300 points of each of 300 random faces of the surface of centres (corners included),
+    the feature of the exact nearest object point is always among the proven ones; the
+    13-sample sets miss some (the reason for the proof), and the proof adds few beyond the
+    truth (fewer than two per face: it must stay tight enough to certify)."""
+    if name == "knight":
+        tips = knight_tips
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            tips = icr.load_surface(shared_mesh("ycb/025_mug.obj")).with_fingertips(0.008)
+    obj = tips.base.mesh
+    rng = np.random.default_rng(1)
+    faces = rng.choice(np.flatnonzero(tips.valid), size=300, replace=False)
+    tri = np.asarray(tips.mesh.vertices)[np.asarray(tips.mesh.faces)][faces]
+    proven = _rows(touchable_features(obj, tri))
+    sampled = _rows(contact_sets(obj, tri.reshape(-1, 3), np.arange(900).reshape(-1, 3)).features)
+    _, _, dense = _dense(obj, tri, rng, 300)
+    truth = [set(map(tuple, d.tolist())) for d in dense]
+    assert all(t <= p for t, p in zip(truth, proven, strict=True))
+    assert sum(len(t - s) for t, s in zip(truth, sampled, strict=True)) > 0
+    extra = sum(len(p - t) for t, p in zip(truth, proven, strict=True)) / len(tri)
+    assert extra < 2, extra
+
+
+def _plate_with_spike(height):
+    """A 100 mm plate (top at z = 0) with a thin pyramid of the given height on it."""
+    plate = trimesh.creation.box((0.1, 0.1, 0.01))
+    plate.apply_translation((0, 0, -0.005))
+    w = 0.0004
+    spike = trimesh.Trimesh(
+        [(-w, -w, 0), (w, -w, 0), (w, w, 0), (-w, w, 0), (0, 0, height)],
+        [(0, 1, 4), (1, 2, 4), (2, 3, 4), (3, 0, 4), (0, 2, 1), (0, 3, 2)],
+    )
+    spike.apply_translation((0.002, 0.0015, 0))
+    return trimesh.util.concatenate([plate, spike])
+
+
+def test_a_spike_between_the_samples_is_found():
+    """A 0.1 mm spike under a 20 mm face of fingertip centres 8 mm above a plate, between its
+    13 samples: a fingertip centred above it touches the spike's apex. The samples see only the
+    plate; the proof finds the apex and every spike feature the dense samples find, and the
+    proven reach along a zone normal that penalises the apex's tilted normals falls below the
+    samples' claim."""
+    obj = _plate_with_spike(0.0001)
+    r = 0.008
+    tri = np.array([[(-0.01, -0.008, r), (0.012, -0.006, r), (0.0, 0.012, r)]])
+    sampled = _rows(contact_sets(obj, tri.reshape(-1, 3), np.arange(3).reshape(1, 3)).features)[0]
+    apex = (2, int(np.argmax(np.asarray(obj.vertices)[:, 2])), -1)
+    assert apex not in sampled
+    _, _, dense = _dense(obj, tri, np.random.default_rng(0), 20000)
+    truth = set(map(tuple, dense[0].tolist()))
+    assert apex in truth
+    proven = _rows(touchable_features(obj, tri))[0]
+    assert truth <= proven
+    # a zone normal: pushing down (z force) and no sideways force; the apex pushes sideways too
+    a = np.array([[0.0, 0.0, -1.0, 0.0, 0.0, 0.0]])
+    c, lam = np.zeros(3), 0.1
+    bound = proven_reach(obj, tri, a, c, lam)[0]
+    assert bound < 1 - 1e-6  # the plate alone pushes straight down: reach exactly 1
+
+
+def test_proven_reach_bounds_every_true_contact(knight_tips):
+    """The proven least reach of each face along three unit zone normals about its centroid's
+    wrench is never above the reach of the exact contact wrench at 200 points of it (corners
+    included)."""
+    obj = knight_tips.base.mesh
+    rng = np.random.default_rng(3)
+    faces = rng.choice(np.flatnonzero(knight_tips.valid), size=400, replace=False)
+    tri = np.asarray(knight_tips.mesh.vertices)[np.asarray(knight_tips.mesh.faces)][faces]
+    w0 = knight_tips.wrenches[faces]
+    a = w0[:, None] / np.linalg.norm(w0, axis=1)[:, None, None] + 0.2 * rng.normal(size=(400, 3, 6))
+    a /= np.linalg.norm(a, axis=2, keepdims=True)
+    c, lam = knight_tips.reference_point, knight_tips.torque_length
+    bound = proven_reach(obj, tri, a, c, lam)
+    x, near, _ = _dense(obj, tri, rng, 200)
+    n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
+    w = icr.contact_wrenches(x, n, c, lam).reshape(len(tri), -1, 6)
+    true = np.einsum("fmd,fzd->fmz", w, a).min(axis=(1, 2))
+    # generators bound normalised wrenches through combinations whose weights sum to >= 1,
+    # which only lengthens a positive reach: compare where it is positive (rounding 1e-12)
+    positive = true > 0
+    assert positive.sum() > 300
+    assert np.all(bound[positive] <= true[positive] + 1e-12)
+
+
+def test_polygon_helpers_against_brute_force():
+    """Clipping, segment distances and the least of a quadratic over a polygon, against dense
+    points of the triangles and segments."""
+    rng = np.random.default_rng(0)
+    n = 300
+    tri = rng.normal(size=(n, 3, 3))
+    normal = rng.normal(size=(n, 3))
+    offset = rng.normal(size=n) * 0.3
+    poly, count = clip(tri, np.full(n, 3), normal, offset)
+    bary = rng.dirichlet(np.ones(3), size=(n, 4000))
+    pts = np.einsum("fmk,fkd->fmd", bary, tri)
+    kept = np.einsum("fmd,fd->fm", pts, normal) + offset[:, None] >= 0
+    assert np.all((count > 0) >= kept.any(axis=1))
+    # every kept point lies in the clipped polygon: its distance to it is zero
+    plane = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    plane /= np.linalg.norm(plane, axis=1, keepdims=True)
+    a, b = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
+    dist = polygon_distance(poly, count, plane, a, b, 1e-12)
+    s = np.linspace(0, 1, 200)
+    seg = a[:, None] + s[None, :, None] * (b - a)[:, None]
+    for i in range(0, n, 7):
+        if kept[i].any():
+            inside = pts[i][kept[i]]
+            brute = np.linalg.norm(inside[:, None] - seg[i][None], axis=2).min()
+            assert dist[i] <= brute + 1e-12
+            assert dist[i] >= brute - 0.05  # the grids' spacing
+    d = segment_distance(a, b, a[::-1], a[::-1])  # segments against points
+    brute = np.linalg.norm(seg - a[::-1][:, None], axis=2).min(axis=1)
+    assert np.all(d <= brute + 1e-12) and np.all(d >= brute - 0.02)
+    # the least of |P (x - q)|^2 - (g . x + g0)^2 over each clipped polygon
+    g = rng.normal(size=(n, 3)) * 0.3
+    g0 = rng.normal(size=n)
+    line = np.zeros((n, 3))
+    line[::2] = rng.normal(size=(n // 2, 3))
+    line[::2] /= np.linalg.norm(line[::2], axis=1, keepdims=True)
+    low = least_excess(poly, count, plane, a, line, g, g0, 1e-12)
+    for i in range(0, n, 7):
+        if kept[i].any():
+            x = pts[i][kept[i]]
+            y = x - a[i]
+            q = (y**2).sum(axis=1) - (y @ line[i]) ** 2 - (x @ g[i] + g0[i]) ** 2
+            assert low[i] <= q.min() + 1e-9
+            assert low[i] >= q.min() - 0.05 * (1 + abs(q).max())
