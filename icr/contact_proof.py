@@ -6,24 +6,32 @@ missed. Here the set is proven: :func:`touchable_features` returns, for each tri
 set that holds every feature on which the nearest object point of some centre ``x`` in ``T``
 lies. The argument:
 
-1. **An upper bound ``U`` on the distance over ``T``.** The distance to any one closed face is
-   convex, so over ``T`` it is largest at a corner: ``d(x) <= max_l dist(x_l, H)`` for every
-   object face ``H`` and every ``x`` in ``T``. ``U`` is the least of these over the faces
-   nearest ``T``'s corners and centroid, and of ``d(centroid) + rho`` (the distance is
-   1-Lipschitz; ``rho`` is ``T``'s largest corner distance from its centroid).
+1. **Upper bounds on the distance over ``T``.** The distance to any one closed face ``H`` is
+   convex, so over ``T`` it lies below its interpolation between ``T``'s corners, an affine
+   function ``L_H``: ``d(x) <= L_H(x)`` for every ``x`` in ``T``. The bounds ``L_H`` of the
+   faces nearest ``T``'s corners and centroid are kept, and ``U``, the least of their largest
+   corner values and of ``d(centroid) + rho`` (the distance is 1-Lipschitz; ``rho`` is ``T``'s
+   largest corner distance from its centroid).
 2. **Every face within ``U``.** The nearest point ``p`` of ``x`` is at most ``U`` from ``x``, so
    it lies on a face whose centroid is within ``U + rho + rho_H`` of ``T``'s centroid: a
    k-d tree over the object's face centroids (scipy) finds all of them; faces far larger than
    most are tested against every triangle.
 3. **Which features of those faces can be nearest.** ``p`` inside a face ``H`` needs ``x`` in
-   ``H``'s prism (its projection inside ``H``) at height at most ``U``; ``p`` inside an edge
-   needs ``x`` in the slab between the planes normal to the edge at its ends and in its wedge
-   (``(x - p) . u <= 0`` for the direction ``u`` into each of its faces, else a point of that
-   face is nearer), within ``U`` of the edge; ``p`` at a vertex ``w`` needs
-   ``(x - w) . (w_j - w) <= 0`` for its neighbours ``w_j`` (else a point of that edge is
-   nearer), within ``U`` of ``w``. Each condition but the distance is a half-space, so each
-   test clips ``T`` by them (a convex polygon) and measures the polygon's distance to the
-   feature. A feature failing a test is touched from no centre of ``T``; every other is kept.
+   ``H``'s prism (its projection inside ``H``) at height at most ``U``, on ``H``'s outer side
+   when the object is a closed body (from behind, the segment to ``p`` would enter the body
+   first); ``p`` inside an edge needs ``x`` in the slab between the planes normal to the edge at
+   its ends and in its wedge (``(x - p) . u <= 0`` for the direction ``u`` into each of its
+   faces, else a point of that face is nearer), within ``U`` of the edge; ``p`` at a vertex ``w``
+   needs ``(x - w) . (w_j - w) <= 0`` for its neighbours ``w_j`` (else a point of that edge is
+   nearer), within ``U`` of ``w``; on a closed body, an edge or a flat vertex only from its outer
+   side (the sum of its faces' outward normals); and in every case ``x``'s distance to the
+   feature must be at most each ``L_H(x)``. Each condition but the distances is a half-space, so
+   each test clips ``T`` by them (a convex polygon, :mod:`icr.convex_polygons`), then asks
+   whether some point of it is near enough: for a face its height is affine (more half-spaces);
+   for an edge or a vertex ``|P (x - w)|^2 - L_H(x)^2`` is a quadratic, whose least over the
+   polygon is found exactly. A feature failing a test is touched from no centre of ``T``; every
+   other is kept. (Cheaper lower bounds on the distances, from heights over ``T``'s plane and
+   distances across it, first drop most candidates, which lie beside ``T``.)
 
 Each step only ever keeps more than it must (slack of ``1e-9`` of the object's size on every
 comparison), so the set is a superset of the true one, and the generators of
@@ -41,9 +49,11 @@ from scipy.spatial import cKDTree
 from .arrays import cross, distinct
 from .convex_polygons import SLACK, clipped, least_excess, polygon_distance, unit_normals
 from .fingertip_field import (
+    BACK,
     EDGE,
     FACE,
     VERTEX,
+    _flat_vertex_normals,
     _per_mesh,
     closest_points,
     face_prism_planes,
@@ -88,7 +98,12 @@ def touchable_features(object_mesh, triangles) -> np.ndarray:
     is_edge = (key >= geo.n_faces) & (key < geo.n_faces + geo.n_edges)
     is_vertex = key >= geo.n_faces + geo.n_edges
     at = np.flatnonzero(is_face)
-    keep[at] = _face_test(object_mesh, geo, tri[t_of[at]], key[at], (slope, level, t_of[at]), slack)
+    affine = (slope, level, t_of[at])
+    keep[at] = _face_test(object_mesh, geo, tri[t_of[at]], key[at], affine, slack, +1)
+    back = np.zeros(0, dtype=np.int64)
+    if not geo.closed:  # faces seen from behind too, each a feature of its own
+        seen = _face_test(object_mesh, geo, tri[t_of[at]], key[at], affine, slack, -1)
+        back = at[seen]
     at = np.flatnonzero(is_edge)
     keep[at] = _edge_test(
         object_mesh,
@@ -109,10 +124,16 @@ def touchable_features(object_mesh, triangles) -> np.ndarray:
         (slope, level, t_of[at]),
         slack,
     )
-    t_of, key = t_of[keep], key[keep]
+    behind = np.zeros(len(key), dtype=bool)
+    behind[back] = True
+    t_of = np.concatenate([t_of[keep], t_of[behind]])
+    behind = np.concatenate([np.zeros(int(keep.sum()), dtype=bool), np.ones(back.size, bool)])
+    key = np.concatenate([key[keep], key[back]])
+    order = np.argsort(t_of, kind="stable")
+    t_of, key, behind = t_of[order], key[order], behind[order]
     rows = np.full((len(key), 3), -1, dtype=np.int64)
     face = key < geo.n_faces
-    rows[face, 0], rows[face, 1] = FACE, key[face]
+    rows[face, 0], rows[face, 1] = np.where(behind[face], BACK, FACE), key[face]
     edge = (key >= geo.n_faces) & (key < geo.n_faces + geo.n_edges)
     rows[edge, 0] = EDGE
     rows[edge, 1:] = geo.edges[key[edge] - geo.n_faces]
@@ -162,6 +183,9 @@ class _Geometry:
         self.n_keys = self.n_faces + self.n_edges + len(self.vertices)
         self.face_edges = np.asarray(mesh.faces_unique_edges, dtype=np.int64)  # (f, 3)
         self.normals = np.asarray(mesh.face_normals, dtype=float)  # outward
+        # a closed body: a centre outside it never has its nearest point inside a face it lies
+        # behind (the segment to that point would enter the body first)
+        self.closed = bool(mesh.is_volume)
         self.centres = self.triangles.mean(axis=1)
         self.radii = np.linalg.norm(self.triangles - self.centres[:, None], axis=2).max(axis=1)
         cut = float(np.quantile(self.radii, _LARGE_FACES))
@@ -302,9 +326,10 @@ def _candidate_keys(geo, t_idx, h_idx) -> np.ndarray:
     return distinct(t_idx[:, None] * geo.n_keys + feats)
 
 
-def _face_test(mesh, geo, tri, faces, affine, slack) -> np.ndarray:
+def _face_test(mesh, geo, tri, faces, affine, slack, side) -> np.ndarray:
     """A centre in each triangle can lie in the prism of the object face, its distance to the
-    face's plane below each affine bound on the distance to the object."""
+    face's plane below each affine bound on the distance to the object, on the face's outer
+    side (``side`` 1) or inner side (-1: asked only where the object is no closed body)."""
     planes = face_prism_planes(mesh, faces, slack)
     n = geo.normals[faces]
     level = np.einsum("pd,pd->p", n, geo.triangles[faces, 0])
@@ -313,6 +338,7 @@ def _face_test(mesh, geo, tri, faces, affine, slack) -> np.ndarray:
         g, g0 = slope[owner, j], offset[owner, j]
         planes.append((g - n, g0 + level + slack))
         planes.append((g + n, g0 - level + slack))
+    planes.append((side * n, slack - side * level))  # on the side asked for
     keep = np.zeros(len(tri), dtype=bool)
     keep[clipped(tri, planes)[2]] = True
     return keep
@@ -365,6 +391,11 @@ def _edge_test(mesh, geo, tri, edges, bound, affine, slack) -> np.ndarray:
         u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
         u = np.where((face >= 0)[:, None], u, 0.0)
         planes.append((-u, slack + np.einsum("pd,pd->p", u, a)))
+    if geo.closed:  # seen from outside the body: along the sum of its faces' outward normals
+        faces = geo.edge_faces[edges]
+        two = (faces >= 0).all(axis=1)
+        out = np.where(two[:, None], geo.normals[faces[:, 0]] + geo.normals[faces[:, 1]], 0.0)
+        planes.append((out, slack - np.einsum("pd,pd->p", out, a)))
     return _within(tri, a, b, bound, affine, slack, planes)
 
 
@@ -372,4 +403,9 @@ def _vertex_test(mesh, geo, tri, verts, bound, affine, slack) -> np.ndarray:
     """A centre in each triangle can have the vertex as its nearest point: on the vertex's
     side of the plane normal to each of its edges, within ``U`` of it."""
     w = geo.vertices[verts]
-    return _within(tri, w, w, bound, affine, slack, vertex_cone_planes(mesh, verts, slack))
+    planes = vertex_cone_planes(mesh, verts, slack)
+    if geo.closed:  # a flat vertex of a body is seen from outside it only
+        out = -_per_mesh(mesh, _flat_vertex_normals)[verts]
+        out = np.where(np.isfinite(out), out, 0.0)
+        planes.append((out, slack - np.einsum("pd,pd->p", out, w)))
+    return _within(tri, w, w, bound, affine, slack, planes)

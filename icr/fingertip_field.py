@@ -171,7 +171,7 @@ def _faces_around_rows(object_mesh, features) -> np.ndarray:
     owner = np.repeat(np.arange(f), k)
     start, around = _per_mesh(object_mesh, _vertex_face_lists)
     rows, values = [], []
-    at = np.flatnonzero(slots[:, 0] == FACE)
+    at = np.flatnonzero((slots[:, 0] == FACE) | (slots[:, 0] == BACK))
     rows.append(owner[at])
     values.append(slots[at, 1])
     at = np.flatnonzero(slots[:, 0] == VERTEX)
@@ -318,8 +318,13 @@ def contact_sets(
     queries = np.vstack([verts[unique].mean(axis=1), tri.mean(axis=1), inner_points])
     which, near = closest_points(object_mesh, queries)
     m = len(unique)
-    feat_vertex = features_of(object_mesh, vertex_contacts, vertex_contact_faces)
-    feat_query = features_of(object_mesh, near, which)
+    feat_vertex = _sided(
+        object_mesh,
+        features_of(object_mesh, vertex_contacts, vertex_contact_faces),
+        verts,
+        vertex_contacts,
+    )
+    feat_query = _sided(object_mesh, features_of(object_mesh, near, which), queries, near)
     nf = len(faces)
     features = _unique_rows(
         np.concatenate(
@@ -352,8 +357,26 @@ def contact_sets(
     )
 
 
-FACE, EDGE, VERTEX = 0, 1, 2
-"""Kinds of feature in a feature array's first column."""
+FACE, EDGE, VERTEX, BACK = 0, 1, 2, 3
+"""Kinds of feature in a feature array's first column: ``BACK`` is a face touched from behind,
+which only an object that is no closed body allows (a fingertip past the border of a hole)."""
+
+
+def _sided(object_mesh, features, centres, contacts) -> np.ndarray:
+    """Face features touched from behind (the centre on the inner side of the face) made
+    ``BACK``: never on a closed body, whose faces a centre outside it sees from the front."""
+    face = features[:, 0] == FACE
+    if not face.any() or _per_mesh(object_mesh, _is_closed):
+        return features
+    outward = np.asarray(object_mesh.face_normals, dtype=float)[features[face, 1]]
+    behind = np.einsum("sd,sd->s", centres[face] - contacts[face], outward) < 0
+    out = features.copy()
+    out[np.flatnonzero(face)[behind], 0] = BACK
+    return out
+
+
+def _is_closed(object_mesh) -> bool:
+    return bool(object_mesh.is_volume)
 
 
 def features_of(object_mesh, points, faces) -> np.ndarray:
@@ -648,17 +671,23 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     # a vertex or edge inside a flat patch (the pieces of a refined face) is touched only along
     # the patch's normal: the nearest point of x is that vertex or edge only when x - p is
     # normal to the patch; the directions to the corners would be a needlessly wide cone
+    # (on a closed body, where they are seen from the front only)
+    closed = _per_mesh(object_mesh, _is_closed)
     face_normal = np.full((len(kind), 3), np.nan)
     at = np.flatnonzero(kind == FACE)
     face_normal[at] = normals[a[at]]
+    at = np.flatnonzero(kind == BACK)  # from behind, the fingertip pushes the other way
+    face_normal[at] = -normals[a[at]]
     at = np.flatnonzero(kind == VERTEX)
-    face_normal[at] = _per_mesh(object_mesh, _flat_vertex_normals)[a[at]]
+    if closed:
+        face_normal[at] = _per_mesh(object_mesh, _flat_vertex_normals)[a[at]]
     edges = np.flatnonzero(kind == EDGE)
     table = _per_mesh(object_mesh, _edge_face_normals)
     n_a, n_b = _lookup_edges(table, a[edges], b[edges], len(verts))
     coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
+    coplanar &= closed
     face_normal[edges[coplanar]] = n_a[coplanar]
-    genuine_face = kind == FACE
+    genuine_face = (kind == FACE) | (kind == BACK)
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
     slack = _polygon_slack(object_mesh)
     # the part of the triangle each feature can be touched from (the triangle for the pieces

@@ -8,13 +8,12 @@ import warnings
 import numpy as np
 import pytest
 import trimesh
+from conftest import MODELS, shared_mesh
 
 import icr
 from icr.contact_proof import proven_reach, touchable_features
 from icr.convex_polygons import clip, least_excess, polygon_distance, segment_distance
 from icr.fingertip_field import closest_points, contact_sets, features_of
-
-from .conftest import MODELS, shared_mesh
 
 
 def _rows(features):
@@ -41,8 +40,9 @@ def knight_tips():
 def test_every_feature_touched_is_proven_touchable(name, knight_tips):
     """At 300 points of each of 300 random faces of the surface of centres (corners included),
     the feature of the exact nearest object point is always among the proven ones; the
-    13-sample sets miss some (the reason for the proof), and the proof adds few beyond the
-    truth (fewer than two per face: it must stay tight enough to certify)."""
+    13-sample sets miss some (the reason for the proof: 97 and 248 features of 300 faces when
+    written), and the proof adds few beyond what the dense points find (0.28 and 0.59 per face
+    then, of 3.2 and 4.8 found: fewer than one, or it would be too loose to certify)."""
     if name == "knight":
         tips = knight_tips
     else:
@@ -60,7 +60,7 @@ def test_every_feature_touched_is_proven_touchable(name, knight_tips):
     assert all(t <= p for t, p in zip(truth, proven, strict=True))
     assert sum(len(t - s) for t, s in zip(truth, sampled, strict=True)) > 0
     extra = sum(len(p - t) for t, p in zip(truth, proven, strict=True)) / len(tri)
-    assert extra < 2, extra
+    assert extra < 1, extra
 
 
 def _plate_with_spike(height):
@@ -97,7 +97,9 @@ def test_a_spike_between_the_samples_is_found():
     a = np.array([[0.0, 0.0, -1.0, 0.0, 0.0, 0.0]])
     c, lam = np.zeros(3), 0.1
     bound = proven_reach(obj, tri, a, c, lam)[0]
-    assert bound < 1 - 1e-6  # the plate alone pushes straight down: reach exactly 1
+    # the plate alone pushes straight down (reach 1); the apex's normals tilt by up to
+    # atan(1.26 / 7.9) = 9 degrees, so cos 9 deg = 0.988 or less
+    assert 0 < bound < 0.99, bound
 
 
 def test_proven_reach_bounds_every_true_contact(knight_tips):
