@@ -146,21 +146,75 @@ def touchable_features(object_mesh, triangles) -> np.ndarray:
     return out
 
 
-def proven_reach(object_mesh, triangles, zone_normals, reference_point, torque_length):
+SPLIT_LEVELS = 3
+"""How many times :func:`proven_reach` splits a triangle whose bound falls below its target:
+the bound over a piece is tighter (fewer features, smaller parts of them), and the least over
+the pieces bounds the whole. On spot (8 mm fingertips) one region face bounded at 0.50 Q_r as a
+whole, whose contacts at 50,000 random points all reached 1.34 Q_r or more."""
+
+
+def proven_reach(
+    object_mesh,
+    triangles,
+    zone_normals,
+    reference_point,
+    torque_length,
+    *,
+    target: float | None = None,
+    levels: int = SPLIT_LEVELS,
+):
     """The least ``a . w`` over every contact wrench ``w`` of a fingertip centred anywhere on
     each triangle and every normal ``a`` of its zone, bounded below exactly: over the
     generators of every touchable feature (:func:`touchable_features`), ``(f,) float``.
+    ``target``: a triangle bounded below it is split into four and bounded again, piece by
+    piece, ``levels`` times at most (:data:`SPLIT_LEVELS`); its bound is the least over its
+    pieces.
 
     ``zone_normals`` is ``(z, 6)`` (one zone for every triangle) or ``(f, z, 6)``."""
-    from .fingertip_field import feature_generator_table
-
     tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
     if len(tri) == 0:
         return np.zeros(0)
+    a = np.asarray(zone_normals, dtype=float)
+    per = a.ndim == 3
+    reach = _bound(object_mesh, tri, a, reference_point, torque_length)
+    if target is None:
+        return reach
+    owner = np.flatnonzero(reach < target)
+    pieces = tri[owner]
+    done = np.full(len(tri), np.inf)  # the least bound of each triangle's pieces that passed
+    for _ in range(int(levels)):
+        if owner.size == 0:
+            break
+        mid = (pieces + pieces[:, [1, 2, 0]]) / 2  # midpoints of sides 01, 12, 20
+        pieces = np.concatenate(
+            [
+                np.stack([pieces[:, 0], mid[:, 0], mid[:, 2]], axis=1),
+                np.stack([mid[:, 0], pieces[:, 1], mid[:, 1]], axis=1),
+                np.stack([mid[:, 2], mid[:, 1], pieces[:, 2]], axis=1),
+                mid,
+            ]
+        )
+        owner = np.tile(owner, 4)
+        low = _bound(object_mesh, pieces, a[owner] if per else a, reference_point, torque_length)
+        passed = low >= target
+        np.minimum.at(done, owner[passed], low[passed])
+        reach[np.unique(owner)] = np.inf
+        np.minimum.at(reach, owner[~passed], low[~passed])
+        owner, pieces = owner[~passed], pieces[~passed]
+    fixed = np.isfinite(done) & ~np.isfinite(reach)  # every piece passed
+    reach[fixed] = done[fixed]
+    both = np.isfinite(done) & np.isfinite(reach)
+    reach[both] = np.minimum(reach[both], done[both])
+    return reach
+
+
+def _bound(object_mesh, tri, a, reference_point, torque_length) -> np.ndarray:
+    """:func:`proven_reach` of whole triangles."""
+    from .fingertip_field import feature_generator_table
+
     features = touchable_features(object_mesh, tri)
     table = feature_generator_table(object_mesh, tri, features, reference_point, torque_length)
     rows, begin = table.gathered(np.arange(len(tri)))
-    a = np.asarray(zone_normals, dtype=float)
     if a.ndim == 2:
         reach = (rows @ a.T).min(axis=1)
     else:

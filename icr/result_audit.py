@@ -394,7 +394,9 @@ def prove_zones(result, surface) -> tuple[float, int]:
         if surface.kind == "fingertip":
             from .contact_proof import proven_reach
 
-            reach = proven_reach(surface.base.mesh, tri[faces], a, c, lam)
+            reach = proven_reach(
+                surface.base.mesh, tri[faces], a, c, lam, target=float(result.min_quality)
+            )
         else:
             n_f = np.repeat(surface.normals[faces], 3, axis=0)
             x = tri[faces].reshape(-1, 3)

@@ -909,7 +909,8 @@ def proven(cert: Certified) -> tuple[Certified, dict]:
     its samples found, and a face whose bound falls below ``Q_r`` in its zone is removed (the
     aim points then measured again, as :func:`kept_apart` does). Returns the regions and what
     the proof found: ``{"faces", "faces_removed", "least_bound_over_q_r", "seconds"}`` (the
-    least bound among all faces proven, before any was removed).
+    least bound among all faces, removed ones included; each face bounded whole, then split
+    where below ``Q_r``).
 
     Raises
     ------
@@ -924,25 +925,33 @@ def proven(cert: Certified) -> tuple[Certified, dict]:
     surface, regions = cert.surface, cert.regions
     tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
     q_r = float(regions.min_quality)
-    kept, removed, least, total = [], 0, np.inf, 0
-    for k, region in enumerate(regions.faces):
-        r = np.asarray(region, dtype=np.int64)
-        reach = proven_reach(
+
+    def bound(k, faces):
+        return proven_reach(
             surface.base.mesh,
-            tri[r],
+            tri[faces],
             np.asarray(regions.zone_normals[k]),
             surface.reference_point,
             surface.torque_length,
+            target=q_r,
         )
-        total += len(r)
-        least = min(least, float(reach.min()) / q_r)
-        ok = reach >= q_r
-        if not ok[0]:
+
+    for k, region in enumerate(regions.faces):  # the grasp's own faces first
+        seed = bound(k, [region[0]])[0]
+        if seed < q_r:
             raise RegionError(
-                f"the contacts of finger {k}'s own face reach only {reach[0] / q_r:.4g} Q_r once "
+                f"the contacts of finger {k}'s own face reach only {seed / q_r:.4g} Q_r once "
                 "every object feature a fingertip centred on it can touch is counted; use a "
                 "smaller finger radius or point contacts"
             )
+    kept, removed, least, total = [], 0, np.inf, 0
+    for k, region in enumerate(regions.faces):
+        r = np.asarray(region, dtype=np.int64)
+        reach = bound(k, r)
+        total += len(r)
+        least = min(least, float(reach.min()) / q_r)
+        ok = reach >= q_r
+        ok[0] = True  # proven above (bounded alone, the same)
         removed += int((~ok).sum())
         kept.append(tuple(int(f) for f in r[ok]))
     found = {

@@ -4,6 +4,7 @@ force: libigl's exact nearest points at many points of each face."""
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -105,7 +106,7 @@ def test_a_spike_between_the_samples_is_found():
 def test_proven_reach_bounds_every_true_contact(knight_tips):
     """The proven least reach of each face along three unit zone normals about its centroid's
     wrench is never above the reach of the exact contact wrench at 200 points of it (corners
-    included)."""
+    included), whole or split into 64 pieces (tighter on many faces)."""
     obj = knight_tips.base.mesh
     rng = np.random.default_rng(3)
     faces = rng.choice(np.flatnonzero(knight_tips.valid), size=400, replace=False)
@@ -115,6 +116,7 @@ def test_proven_reach_bounds_every_true_contact(knight_tips):
     a /= np.linalg.norm(a, axis=2, keepdims=True)
     c, lam = knight_tips.reference_point, knight_tips.torque_length
     bound = proven_reach(obj, tri, a, c, lam)
+    split = proven_reach(obj, tri, a, c, lam, target=np.inf)  # each face in 64 pieces
     x, near, _ = _dense(obj, tri, rng, 200)
     n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
     w = icr.contact_wrenches(x, n, c, lam).reshape(len(tri), -1, 6)
@@ -124,6 +126,9 @@ def test_proven_reach_bounds_every_true_contact(knight_tips):
     positive = true > 0
     assert positive.sum() > 300
     assert np.all(bound[positive] <= true[positive] + 1e-12)
+    # the pieces' least bound is tighter, and still a bound
+    assert np.all(split >= bound - 1e-12) and (split > bound + 1e-9).mean() > 0.1
+    assert np.all(split[positive] <= true[positive] + 1e-12)
 
 
 def test_polygon_helpers_against_brute_force():
@@ -169,3 +174,78 @@ def test_polygon_helpers_against_brute_force():
             q = (y**2).sum(axis=1) - (y @ line[i]) ** 2 - (x @ g[i] + g0[i]) ** 2
             assert low[i] <= q.min() + 1e-9
             assert low[i] >= q.min() - 0.05 * (1 + abs(q).max())
+
+
+@pytest.fixture(scope="module")
+def knight_certified():
+    """The knight's regions for 4.4 mm fingertips (quality objective), as a certificate."""
+    from icr.positioning import aim_points
+    from icr.widening import Certified
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        p = icr.analyse(
+            icr.load_surface(MODELS / "knight.obj"),
+            finger_radius=0.0044,
+            coverage="face",
+            alpha=0.5,
+            seed=0,
+        )
+    aims = aim_points(p.surface, p.regions.faces)
+    return p, Certified(p.surface, p.result.grasp, p.regions, aims, np.zeros(0, dtype=np.int64))
+
+
+def test_the_pipeline_proves_every_region_face(knight_certified):
+    """The result records the proof over every region face (those kept and any removed), and
+    each kept face's bound reaches Q_r."""
+    p, _ = knight_certified
+    proof = p.result.history["proof"]
+    kept = sum(len(r) for r in p.result.regions)
+    assert proof["faces"] == kept + proof["faces_removed"]
+    assert proof["least_bound_over_q_r"] > 0
+    assert "proof" in p.result.timings_s
+    tri = np.asarray(p.surface.mesh.vertices)[np.asarray(p.surface.mesh.faces)]
+    s = p.surface
+    for k, region in enumerate(p.result.regions):
+        z = np.asarray(p.result.zone_normals[k])
+        q = p.result.min_quality
+        bound = proven_reach(
+            s.base.mesh, tri[list(region)], z, s.reference_point, s.torque_length, target=q
+        )
+        assert bound.min() >= q
+
+
+def test_unproven_faces_are_removed(knight_certified):
+    """Asked for more than some faces are proven to reach (Q_r raised above the least bounds
+    of a few faces, not above the grasp's own faces'), :func:`icr.widening.proven` removes at
+    most those faces (splitting them may prove some), keeps every other and every grasp face
+    first, and measures the aim points again on what is left; above a grasp face's bound it
+    refuses."""
+    from icr.errors import RegionError
+    from icr.positioning import boundary_distance
+    from icr.widening import proven
+
+    _, cert = knight_certified
+    s = cert.surface
+    tri = np.asarray(s.mesh.vertices)[np.asarray(s.mesh.faces)]
+    bounds = [
+        proven_reach(s.base.mesh, tri[list(r)], z, s.reference_point, s.torque_length)
+        for r, z in zip(cert.regions.faces, cert.regions.zone_normals, strict=True)
+    ]
+    seed_low = min(b[0] for b in bounds)
+    # a level some faces miss (a few, so that splitting them stays quick)
+    level = min(seed_low, float(np.quantile(np.concatenate(bounds), 0.002)))
+    below = sum(int((b < level).sum()) for b in bounds)
+    assert below > 0  # else the test shows nothing
+    raised = replace(cert, regions=replace(cert.regions, min_quality=level))
+    cut, found = proven(raised)
+    assert found["faces_removed"] <= below  # splitting may prove some of them
+    assert found["faces_removed"] > 0
+    for region, old, b in zip(cut.regions.faces, cert.regions.faces, bounds, strict=True):
+        assert region[0] == old[0]
+        assert set(region) >= {f for f, x in zip(old, b, strict=True) if x >= level}
+    for x, r, radius in zip(cut.aims.points, cut.regions.faces, cut.aims.radii, strict=True):
+        assert radius <= boundary_distance(s, x, r) * (1 + 1e-9)
+    too_high = replace(cert, regions=replace(cert.regions, min_quality=seed_low * 1.5))
+    with pytest.raises(RegionError, match="own face"):
+        proven(too_high)
