@@ -47,16 +47,30 @@ def clip(poly, count, normal, offset):
 
 def clipped(tri, planes):
     """Each triangle clipped by its half-spaces ``(normal (p, 3), offset (p,))`` in turn, the
-    emptied ones dropped as they empty: ``(polygons, counts, indices of the non-empty)``."""
-    alive = np.arange(len(tri))
-    poly = tri
-    count = np.full(len(tri), 3, dtype=np.int64)
+    emptied ones dropped as they empty: ``(polygons, counts, indices of the non-empty)``.
+    Triangles inside all their half-spaces (most faces of a surface of centres lie inside the
+    prism of the object face they touch) are kept whole without clipping."""
+    tri = np.asarray(tri, dtype=float)
+    whole = np.ones(len(tri), dtype=bool)
     for normal, offset in planes:
+        whole &= (np.einsum("pkd,pd->pk", tri, normal) >= -offset[:, None]).all(axis=1)
+    alive = np.flatnonzero(~whole)
+    poly = tri[alive]
+    count = np.full(len(alive), 3, dtype=np.int64)
+    for normal, offset in planes:
+        if alive.size == 0:
+            break
         poly, count = clip(poly, count, normal[alive], offset[alive])
         keep = count > 0
         if not keep.all():
             alive, poly, count = alive[keep], poly[keep], count[keep]
-    return poly, count, alive
+    kept = np.flatnonzero(whole)
+    width = max(3, poly.shape[1])
+    out = np.zeros((len(kept) + len(alive), width, 3))
+    out[: len(kept), :3] = tri[kept]
+    out[len(kept) :, : poly.shape[1]] = poly
+    counts = np.concatenate([np.full(len(kept), 3, dtype=np.int64), count])
+    return out, counts, np.concatenate([kept, alive])
 
 
 def segment_distance(p1, q1, p2, q2) -> np.ndarray:
