@@ -262,10 +262,30 @@ def summary(p, wall: float) -> str:
         f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
         tolerance_line(r),
         *clearance_lines(p),
+        *proof_lines(r, t),
         f"total       {sum(t.values()) * 1e3:.1f} ms computing ({' + '.join(t)}), "
         f"{wall:.2f} s wall with loading and the analysed surface",
     ]
     return "\n".join(lines)
+
+
+def proof_lines(r, t) -> list[str]:
+    """What the proof of every contact found (surfaces of fingertip centres)."""
+    proof = r.history.get("proof")
+    if not proof:
+        return []
+    removed = proof["faces_removed"]
+    cut = (
+        f"; {removed:,} faces it could not prove were removed "
+        f"(tolerance {mm(proof['tolerance_before_m'])} -> {mm(proof['tolerance_after_m'])} mm)"
+        if removed
+        else ""
+    )
+    return [
+        f"proof       every contact of the {proof['faces'] - removed:,} region faces proven in its "
+        f"zone, over every object feature a fingertip centred on them can touch, "
+        f"{t.get('proof', 0) * 1e3:.0f} ms{cut}"
+    ]
 
 
 def clearance_lines(p) -> list[str]:
