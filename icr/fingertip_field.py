@@ -273,7 +273,7 @@ def contact_sets(
     coplanar: bool = True,
     reference_point=None,
     torque_length: float = 1.0,
-    clip: bool = True,
+    clip: bool = False,
 ) -> ContactSets:
     """The object faces touched by fingertips centred on each of the given faces.
 
@@ -300,7 +300,11 @@ def contact_sets(
         With a reference point, the feature generators are computed too.
     clip : bool
         Generators from the part of the face each feature can be touched from
-        (:func:`feature_generator_table`); without, from the whole face.
+        (:func:`feature_generator_table`); without (the certification's), from the whole face.
+        Certifying with the parts changed which grasps the tolerance objective kept, not
+        always for the wider: at full effort the YCB mug's tolerance went from 2.42 to 2.05 mm
+        and the drill's from 3.10 to 3.18, with fewer boundary splits (6,000 region faces on
+        the mug where there had been 72,000). The proof (:mod:`icr.contact_proof`) uses them.
 
     Returns
     -------
@@ -732,8 +736,12 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     # whose projection falls on the edge)
     at = edges[~coplanar]
     if at.size:
+        # the arc between the faces' inward normals bounds the directions only when seen from
+        # the front, which a closed body guarantees
+        arc_a = n_a[~coplanar] if closed else np.full((at.size, 3), np.nan)
+        arc_b = n_b[~coplanar] if closed else np.full((at.size, 3), np.nan)
         p_lo, p_hi, u_lo, u_hi = _edge_extremes(
-            verts[a[at]], verts[b[at]], x[owner[at]], n_a[~coplanar], n_b[~coplanar]
+            verts[a[at]], verts[b[at]], x[owner[at]], arc_a, arc_b
         )
         gen_n[at, :4] = np.stack([u_lo, u_hi, u_lo, u_hi], axis=1)
         gen_p[at, :4] = np.stack([p_lo, p_lo, p_hi, p_hi], axis=1)

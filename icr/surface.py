@@ -420,7 +420,6 @@ class ContactSurface:
             coplanar=False,
             reference_point=self.reference_point,
             torque_length=self.torque_length,
-            clip=False,  # estimates only: cutting them changed the searches' paths, not Q's bound
         )
         # and on the whole face, for the guarantee: regions grow over faces that certification
         # never splits (fitted zones reach past the split band), and a face admitted by its
