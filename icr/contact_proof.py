@@ -42,6 +42,8 @@ fingertip centred anywhere on ``T``: a zone test passed by them is a proof, not 
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
@@ -208,8 +210,29 @@ def proven_reach(
     return reach
 
 
+CHUNK = 4096
+"""Triangles bounded at once: the candidates of a chunk take about 100 MB; chunks run on
+every core (numpy releases the interpreter in its array loops)."""
+
+
 def _bound(object_mesh, tri, a, reference_point, torque_length) -> np.ndarray:
-    """:func:`proven_reach` of whole triangles."""
+    """:func:`proven_reach` of whole triangles, by chunks on every core."""
+    if len(tri) <= CHUNK:
+        return _bound_chunk(object_mesh, tri, a, reference_point, torque_length)
+    from concurrent.futures import ThreadPoolExecutor
+
+    _per_mesh(object_mesh, _Geometry)  # built once, before the threads ask
+    starts = range(0, len(tri), CHUNK)
+
+    def run(lo):
+        part = a[lo : lo + CHUNK] if a.ndim == 3 else a
+        return _bound_chunk(object_mesh, tri[lo : lo + CHUNK], part, reference_point, torque_length)
+
+    with ThreadPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, len(starts)))) as pool:
+        return np.concatenate(list(pool.map(run, starts)))
+
+
+def _bound_chunk(object_mesh, tri, a, reference_point, torque_length) -> np.ndarray:
     from .fingertip_field import feature_generator_table
 
     features = touchable_features(object_mesh, tri)
@@ -293,42 +316,49 @@ def _distance_bound(object_mesh, geo, tri, centre, rho):
 
 
 def _faces_within(geo, centre, rho, bound, normals):
-    """Pairs ``(triangle, object face)`` whose centroids lie within ``U + rho + rho_H``: a
-    superset of the faces within ``U`` of each triangle."""
+    """Pairs ``(triangle, object face)`` whose centroids lie within ``U + rho + rho_H``, less
+    those the bound of :func:`_may_reach` (heights over the triangle's plane and distances
+    across it) puts beyond ``U``: a superset of the faces within ``U`` of each triangle."""
     reach = bound + rho
-    # every pair within the widest reach at once (C-level, no per-point lists), by chunks of
-    # triangles so that the pairs of a widest reach stay few
     t_parts, h_parts = [], []
+
+    def keep(t, h, gap):
+        """The pairs that may come within U: first by the centroids alone (a face's points
+        lie within rho_H of its centroid), then by its corners' heights."""
+        n = normals[t]
+        rise = np.einsum("pd,pd->p", geo.centres[h] - centre[t], n)
+        spread = np.sqrt(np.maximum(gap**2 - rise**2, 0.0))
+        across = np.maximum(spread - rho[t] - geo.radii[h], 0.0)
+        height = np.maximum(np.abs(rise) - geo.radii[h], 0.0)
+        ok = (gap <= reach[t] + geo.radii[h]) & (height**2 + across**2 <= bound[t] ** 2)
+        t, h, n, across = t[ok], h[ok], n[ok], across[ok]
+        corner = np.einsum("pkd,pd->pk", geo.triangles[h] - centre[t][:, None], n)
+        height = np.where(
+            (corner > 0).all(axis=1) | (corner < 0).all(axis=1), np.abs(corner).min(axis=1), 0.0
+        )
+        ok = height**2 + across**2 <= bound[t] ** 2
+        t_parts.append(t[ok])
+        h_parts.append(h[ok])
+
+    # every pair within the widest reach at once (C-level, no per-point lists), by chunks of
+    # triangles of like reach so that the pairs of a widest reach stay few
     order = np.argsort(reach)
     for lo in range(0, len(order), 4096):
         part = order[lo : lo + 4096]
         pairs = cKDTree(centre[part]).sparse_distance_matrix(
             geo.tree, float(reach[part].max() + geo.cut), output_type="ndarray"
         )
-        t_parts.append(part[pairs["i"]])
-        h_parts.append(geo.small[pairs["j"]])
-    t_idx = np.concatenate(t_parts).astype(np.int64)
-    h_idx = np.concatenate(h_parts).astype(np.int64)
+        keep(part[pairs["i"]], geo.small[pairs["j"]], pairs["v"])
     if geo.large.size:
         for lo in range(0, len(centre), 2048):
             hi = min(lo + 2048, len(centre))
             d = np.linalg.norm(centre[lo:hi, None] - geo.centres[geo.large][None], axis=2)
             tt, hh = np.nonzero(d <= reach[lo:hi, None] + geo.radii[geo.large][None])
-            t_idx = np.concatenate([t_idx, tt + lo])
-            h_idx = np.concatenate([h_idx, geo.large[hh]])
-    gap = np.linalg.norm(centre[t_idx] - geo.centres[h_idx], axis=1)
-    near = gap <= reach[t_idx] + geo.radii[h_idx]
-    t_idx, h_idx = t_idx[near], h_idx[near]
-    # the bound of _may_reach, with the face's corners' heights
-    normal = normals[t_idx]
-    rel = geo.triangles[h_idx] - centre[t_idx][:, None]
-    h = np.einsum("pkd,pd->pk", rel, normal)
-    height = np.where((h > 0).all(axis=1) | (h < 0).all(axis=1), np.abs(h).min(axis=1), 0.0)
-    shadow = geo.centres[h_idx] - centre[t_idx]
-    shadow -= np.einsum("pd,pd->p", shadow, normal)[:, None] * normal
-    across = np.maximum(np.linalg.norm(shadow, axis=1) - rho[t_idx] - geo.radii[h_idx], 0.0)
-    near = height**2 + across**2 <= bound[t_idx] ** 2
-    return t_idx[near], h_idx[near]
+            keep(tt + lo, geo.large[hh], d[tt, hh])
+    return (
+        np.concatenate(t_parts).astype(np.int64),
+        np.concatenate(h_parts).astype(np.int64),
+    )
 
 
 def _may_reach(geo, tri, centre, rho, bound, t_of, key) -> np.ndarray:
