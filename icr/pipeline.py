@@ -240,6 +240,8 @@ def run_pipeline(
         if cert.surface.kind == "fingertip":  # no two fingertips may overlap anywhere
             from .widening import kept_apart
 
+            alone = cert is reference  # Algorithm 2's regions are the widest
+
             t0 = time.perf_counter()
             report(stage, STAGES[5])
             before = cert.aims.min_radius
@@ -253,12 +255,32 @@ def run_pipeline(
             # every contact of every region face proven in its zone, not only sampled
             from .widening import proven
 
+            t0 = time.perf_counter()
             report(stage, STAGES[6])
             before = cert.aims.min_radius
             cert, proof = proven(cert)
-            timings["proof"] = proof.pop("seconds")
+            proof.pop("seconds")
             proof["tolerance_before_m"] = _finite(before)
             proof["tolerance_after_m"] = _finite(cert.aims.min_radius)
+            if (
+                not alone
+                and proof["faces_removed"]
+                and cert.aims.min_radius < reference.aims.min_radius
+            ):
+                # the proof cut the widest below Algorithm 2's regions: prove those too, and
+                # keep the wider (the result is never narrower than Algorithm 2's proven)
+                other, _ = kept_apart(reference)
+                other, found = proven(other)
+                if other.aims.min_radius > cert.aims.min_radius:
+                    cert = other
+                    proof = {
+                        **found,
+                        "tolerance_before_m": proof["tolerance_before_m"],
+                        "tolerance_after_m": _finite(other.aims.min_radius),
+                        "kept": "algorithm_2",
+                    }
+                    proof.pop("seconds")
+            timings["proof"] = time.perf_counter() - t0
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
     notes = list(surface.warnings)

@@ -275,9 +275,11 @@ def proof_lines(r, t) -> list[str]:
     if not proof:
         return []
     removed = proof["faces_removed"]
+    kept = ", Algorithm 2's regions kept as wider once proven" if proof.get("kept") else ""
     cut = (
         f"; {removed:,} faces it could not prove were removed "
-        f"(tolerance {mm(proof['tolerance_before_m'])} -> {mm(proof['tolerance_after_m'])} mm)"
+        f"(tolerance {mm(proof['tolerance_before_m'])} -> {mm(proof['tolerance_after_m'])} mm"
+        f"{kept})"
         if removed
         else ""
     )
