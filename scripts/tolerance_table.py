@@ -3,7 +3,8 @@
 For each object: the surface of fingertip centres, Algorithm 2's grasp and its regions
 (objective "quality", measured about the aim points) and the widened grasp (objective
 "tolerance"), both at the same Q_r = alpha * Q; also the tolerance about Algorithm 2's own
-contact points, as the product reported it before aim points. Prints a Markdown table and
+contact points, as the product reported it before aim points; what the proof of every contact
+removed (:func:`icr.widening.proven`). Prints a Markdown table and
 writes it as JSON with the machine's core count.
 
     python scripts/tolerance_table.py [--alpha 0.5] [--seed 0] [--effort quick] [--out table.json]
@@ -43,6 +44,14 @@ OBJECTS = [
 ]
 
 
+def _proof(run):
+    proof = run.get("proof")
+    if not proof:
+        return "-"
+    kept = ", Algorithm 2's kept" if proof.get("kept") else ""
+    return f"{proof['faces_removed']} of {proof['faces']} ({run['proof_seconds']:.1f}){kept}"
+
+
 def _mm(x):
     return "unbounded" if x is None else f"{x * 1e3:.3g}"
 
@@ -70,9 +79,9 @@ def main() -> None:
     print(
         "| object | faces | r (mm) | analysed faces | Q_r | tolerance at Algorithm 2's points (mm) "
         "| objective quality (mm) | objective tolerance (mm) | Q_r tolerance obj. | time quality / "
-        "tolerance (s) |"
+        "tolerance (s) | proof: faces removed, quality / tolerance obj. (time, s) |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, path, radius in OBJECTS:
         if args.only and name not in args.only:
             continue
@@ -117,6 +126,8 @@ def main() -> None:
                 "seed_tolerance_m": seed_tol,
                 "seconds": t_surface + time.perf_counter() - t0,
                 "analysed_faces": surface.n_faces,
+                "proof": r.history.get("proof"),
+                "proof_seconds": r.timings_s.get("proof"),
             }
         q, t = out["quality"], out["tolerance"]
         if "error" in q or "error" in t:
@@ -130,7 +141,7 @@ def main() -> None:
                 f"{q['min_quality']:.4g} | {_mm(q['seed_tolerance_m'])} | "
                 f"{_mm(q['tolerance_m'])} | "
                 f"{_mm(t['tolerance_m'])} | {t['min_quality']:.4g} | "
-                f"{q['seconds']:.1f} / {t['seconds']:.1f} |",
+                f"{q['seconds']:.1f} / {t['seconds']:.1f} | {_proof(q)} / {_proof(t)} |",
                 flush=True,
             )
         rows.append({"object": name, "mesh": str(path), "finger_radius_m": radius, **out})
