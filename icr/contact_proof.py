@@ -70,7 +70,9 @@ _LARGE_FACES = 0.99
 def touchable_features(object_mesh, triangles) -> np.ndarray:
     """Every feature of ``object_mesh`` on which the nearest point of some centre in each
     triangle can lie, as ``(f, k, 3) int`` rows of :func:`icr.fingertip_field.features_of`'s form
-    (``(FACE, face, -1)``, ``(EDGE, a, b)`` with ``a < b``, ``(VERTEX, v, -1)``), padded with -1.
+    (``(FACE, face, -1)``, ``(EDGE, a, b)`` with ``a < b``, ``(VERTEX, v, -1)``, and
+    ``(BACK, face, -1)`` for a face seen from behind where the object is no closed body),
+    padded with -1.
 
     Parameters
     ----------
