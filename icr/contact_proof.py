@@ -169,7 +169,10 @@ def proven_reach(
 ):
     """The least ``a . w`` over every contact wrench ``w`` of a fingertip centred anywhere on
     each triangle and every normal ``a`` of its zone, bounded below exactly: over the
-    generators of every touchable feature (:func:`touchable_features`), ``(f,) float``.
+    generators of every touchable feature (:func:`touchable_features`), ``(f,) float``. It is
+    a bound where positive (the generators' weights sum to one or more, which only lengthens
+    a positive reach), which is all a zone test at ``Q_r > 0`` asks; ``-inf`` for a triangle
+    with no touchable feature (not outside the body).
     ``target``: a triangle bounded below it is split into four and bounded again, piece by
     piece, ``levels`` times at most (:data:`SPLIT_LEVELS`); its bound is the least over its
     pieces.
@@ -183,6 +186,7 @@ def proven_reach(
     reach = _bound(object_mesh, tri, a, reference_point, torque_length)
     if target is None:
         return reach
+    whole = reach.copy()
     owner = np.flatnonzero(reach < target)
     pieces = tri[owner]
     done = np.full(len(tri), np.inf)  # the least bound of each triangle's pieces that passed
@@ -209,7 +213,9 @@ def proven_reach(
     reach[fixed] = done[fixed]
     both = np.isfinite(done) & np.isfinite(reach)
     reach[both] = np.minimum(reach[both], done[both])
-    return reach
+    # a piece takes its own distance bounds, so it may keep a feature its whole excluded: both
+    # bounds hold, and the larger is kept
+    return np.maximum(reach, whole)
 
 
 CHUNK = 4096
@@ -238,6 +244,13 @@ def _bound_chunk(object_mesh, tri, a, reference_point, torque_length) -> np.ndar
     from .fingertip_field import feature_generator_table
 
     features = touchable_features(object_mesh, tri)
+    out = np.full(len(tri), -np.inf)  # no feature at all: no centre of it outside the body
+    some = np.flatnonzero((features[:, :, 0] >= 0).any(axis=1))
+    if some.size == 0:
+        return out
+    tri, features = tri[some], features[some]
+    if a.ndim == 3:
+        a = a[some]
     table = feature_generator_table(object_mesh, tri, features, reference_point, torque_length)
     rows, begin = table.gathered(np.arange(len(tri)))
     if a.ndim == 2:
@@ -245,7 +258,8 @@ def _bound_chunk(object_mesh, tri, a, reference_point, torque_length) -> np.ndar
     else:
         owner = np.repeat(np.arange(len(tri)), table.count)
         reach = np.einsum("rd,rzd->rz", rows, a[owner]).min(axis=1)
-    return np.minimum.reduceat(reach, begin)
+    out[some] = np.minimum.reduceat(reach, begin)
+    return out
 
 
 class _Geometry:

@@ -97,7 +97,22 @@ def segment_distance(p1, q1, p2, q2) -> np.ndarray:
     s = np.where(a > tiny, s, 0.0)
     t = np.where((a <= tiny) & ~point2, np.clip(f / np.maximum(e, tiny), 0, 1), t)
     gap = p1 + s[..., None] * d1 - p2 - t[..., None] * d2
-    return np.linalg.norm(gap, axis=-1)
+    best = np.linalg.norm(gap, axis=-1)
+    # and each end against the other segment: every candidate is a distance between points of
+    # the two, so the least is never below the true one, and for (nearly) parallel segments,
+    # whose interior formula cancels, the true one is at an end (a 20 mm side and a 5 mm edge
+    # 5e-7 rad apart: the formula alone was 2.5e-9 m over)
+    for point, start, along, length in (
+        (p1, p2, d2, e),
+        (q1, p2, d2, e),
+        (p2, p1, d1, a),
+        (q2, p1, d1, a),
+    ):
+        w = np.clip(
+            np.einsum("...d,...d->...", point - start, along) / np.maximum(length, tiny), 0, 1
+        )
+        best = np.minimum(best, np.linalg.norm(point - start - w[..., None] * along, axis=-1))
+    return best
 
 
 def polygon_distance(poly, count, plane_normal, a, b, slack) -> np.ndarray:
@@ -158,8 +173,11 @@ def least_excess(poly, count, plane_normal, a, line, g, g0, slack) -> np.ndarray
     best = np.where(inner, np.minimum(best, gamma - beta**2 / np.where(bowl, 4 * alpha, 1.0)), best)
     best = np.where(valid, best, np.inf).min(axis=1)
     # the stationary point in the polygon's plane, x = o + s e1 + t e2
+    # a frame of the plane from its normal alone (a polygon's first side may be a repeated
+    # corner: clipping through a corner emits it twice)
     o = poly[:, 0]
-    e1 = p_next[:, 0] - o
+    axis = np.eye(3)[np.argmin(np.abs(plane_normal), axis=1)]
+    e1 = cross(plane_normal, axis)
     e1 /= np.maximum(np.linalg.norm(e1, axis=1, keepdims=True), 1e-300)
     e2 = cross(plane_normal, e1)
     y = o - a

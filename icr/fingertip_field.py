@@ -682,14 +682,16 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     face_normal[at] = normals[a[at]]
     at = np.flatnonzero(kind == BACK)  # from behind, the fingertip pushes the other way
     face_normal[at] = -normals[a[at]]
+    # (the shortcut takes faces within _COPLANAR for one plane, 1.4e-6 rad apart at most: the
+    # certification's; with clip, the cut parts and the arcs are exact and as tight)
     at = np.flatnonzero(kind == VERTEX)
-    if closed:
+    if closed and not clip:
         face_normal[at] = _per_mesh(object_mesh, _flat_vertex_normals)[a[at]]
     edges = np.flatnonzero(kind == EDGE)
     table = _per_mesh(object_mesh, _edge_face_normals)
     n_a, n_b = _lookup_edges(table, a[edges], b[edges], len(verts))
     coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
-    coplanar &= closed
+    coplanar &= closed and not clip
     face_normal[edges[coplanar]] = n_a[coplanar]
     genuine_face = (kind == FACE) | (kind == BACK)
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)

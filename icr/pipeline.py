@@ -258,28 +258,35 @@ def run_pipeline(
             t0 = time.perf_counter()
             report(stage, STAGES[6])
             before = cert.aims.min_radius
-            cert, proof = proven(cert)
+            failed = None
+            try:
+                proved, proof = proven(cert)
+            except RegionError as exc:  # a grasp face itself unproven
+                proved, proof, failed = None, None, exc
+            short = proved is None or (
+                proof["faces_removed"] and proved.aims.min_radius < reference.aims.min_radius
+            )
+            if short and not alone:
+                # the proof cut the widest below Algorithm 2's regions: prove those too, and
+                # keep the wider (the result is never narrower than Algorithm 2's proven)
+                try:
+                    other, _ = kept_apart(reference)
+                    other, found = proven(other)
+                except RegionError:
+                    other = None
+                if other is not None and (
+                    proved is None or other.aims.min_radius > proved.aims.min_radius
+                ):
+                    proved, proof = other, {**found, "kept": "algorithm_2"}
+            if proved is None:
+                raise failed
+            if proof["faces_removed"]:  # aim points searched again: cut apart along them
+                proved, more = kept_apart(proved)
+                separation["faces_removed"] += more
+            cert = proved
             proof.pop("seconds")
             proof["tolerance_before_m"] = _finite(before)
             proof["tolerance_after_m"] = _finite(cert.aims.min_radius)
-            if (
-                not alone
-                and proof["faces_removed"]
-                and cert.aims.min_radius < reference.aims.min_radius
-            ):
-                # the proof cut the widest below Algorithm 2's regions: prove those too, and
-                # keep the wider (the result is never narrower than Algorithm 2's proven)
-                other, _ = kept_apart(reference)
-                other, found = proven(other)
-                if other.aims.min_radius > cert.aims.min_radius:
-                    cert = other
-                    proof = {
-                        **found,
-                        "tolerance_before_m": proof["tolerance_before_m"],
-                        "tolerance_after_m": _finite(other.aims.min_radius),
-                        "kept": "algorithm_2",
-                    }
-                    proof.pop("seconds")
             timings["proof"] = time.perf_counter() - t0
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)

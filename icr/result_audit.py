@@ -402,7 +402,7 @@ def prove_zones(result, surface) -> tuple[float, int]:
             x = tri[faces].reshape(-1, 3)
             w = np.hstack([n_f, np.cross(x - c, n_f) / lam])
             reach = (w @ a.T).min(axis=1)
-        lowest = min(lowest, float(reach.min()))
+        lowest = min(lowest, float(np.nan_to_num(reach, nan=-np.inf).min()))
         n += len(faces)
     return lowest, n
 

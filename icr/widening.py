@@ -902,7 +902,7 @@ def kept_apart(cert: Certified, rounds: int = 4) -> tuple[Certified, int]:
     return cert, removed
 
 
-def proven(cert: Certified) -> tuple[Certified, dict]:
+def proven(cert: Certified, *, levels: int | None = None) -> tuple[Certified, dict]:
     """Certified regions on a surface of fingertip centres with the guarantee proven for every
     face: each region face's contacts are bounded over every object feature a fingertip
     centred anywhere on it can touch (:func:`icr.contact_proof.proven_reach`), not only those
@@ -910,16 +910,18 @@ def proven(cert: Certified) -> tuple[Certified, dict]:
     aim points then measured again, as :func:`kept_apart` does). Returns the regions and what
     the proof found: ``{"faces", "faces_removed", "least_bound_over_q_r", "seconds"}`` (the
     least bound among all faces, removed ones included; each face bounded whole, then split
-    where below ``Q_r``).
+    where below ``Q_r``, ``levels`` times: :data:`icr.contact_proof.SPLIT_LEVELS` by default).
 
     Raises
     ------
     RegionError
         A grasp's own face is not proven.
     """
-    from .contact_proof import proven_reach
+    from .contact_proof import SPLIT_LEVELS, proven_reach
     from .errors import RegionError
     from .positioning import boundary_distance
+
+    levels = SPLIT_LEVELS if levels is None else levels
 
     t0 = time.perf_counter()
     surface, regions = cert.surface, cert.regions
@@ -934,6 +936,7 @@ def proven(cert: Certified) -> tuple[Certified, dict]:
             surface.reference_point,
             surface.torque_length,
             target=q_r,
+            levels=levels,
         )
 
     for k, region in enumerate(regions.faces):  # the grasp's own faces first
@@ -949,7 +952,7 @@ def proven(cert: Certified) -> tuple[Certified, dict]:
         r = np.asarray(region, dtype=np.int64)
         reach = bound(k, r)
         total += len(r)
-        least = min(least, float(reach.min()) / q_r)
+        least = min(least, float(np.nan_to_num(reach, nan=-np.inf).min()) / q_r)
         ok = reach >= q_r
         ok[0] = True  # proven above (bounded alone, the same)
         removed += int((~ok).sum())

@@ -129,6 +129,11 @@ def test_proven_reach_bounds_every_true_contact(knight_tips):
     # the pieces' least bound is tighter, and still a bound
     assert np.all(split >= bound - 1e-12) and (split > bound + 1e-9).mean() > 0.1
     assert np.all(split[positive] <= true[positive] + 1e-12)
+    # split only where below a target, pieces that reach it stop there: still a bound
+    target = float(np.median(true[positive]))
+    aimed = proven_reach(obj, tri, a, c, lam, target=target)
+    assert np.all(aimed >= bound - 1e-12) and ((bound < target) & (aimed >= target)).any()
+    assert np.all(aimed[positive] <= true[positive] + 1e-12)
 
 
 def test_polygon_helpers_against_brute_force():
@@ -160,6 +165,30 @@ def test_polygon_helpers_against_brute_force():
     d = segment_distance(a, b, a[::-1], a[::-1])  # segments against points
     brute = np.linalg.norm(seg - a[::-1][:, None], axis=2).min(axis=1)
     assert np.all(d <= brute + 1e-12) and np.all(d >= brute - 0.02)
+    # nearly parallel segments, where the interior formula cancels: a 20 mm side and a 5 mm
+    # edge 8 mm from it, 5e-7 rad apart, nearest at the edge's far end
+    tilt = 5e-7
+    near_parallel = segment_distance(
+        np.array([0.0, 0, 0]),
+        np.array([0.02, 0, 0]),
+        np.array([0.0075, 0.008, 0]),
+        np.array([0.0125, 0.008 - 0.005 * tilt, 0]),
+    )
+    assert abs(near_parallel - (0.008 - 0.005 * tilt)) < 1e-15
+    # a polygon whose first corner is repeated (clipping through a corner emits it twice):
+    # |x - (0.5, 0.5, 1)|^2 - 0.5^2 over the unit square is least, 0.75, at its centre
+    square = np.array([[[0.0, 0, 0], [0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]])
+    low = least_excess(
+        square,
+        np.array([5]),
+        np.array([[0.0, 0, 1]]),
+        np.array([[0.5, 0.5, 1]]),
+        np.zeros((1, 3)),
+        np.zeros((1, 3)),
+        np.array([0.5]),
+        1e-12,
+    )
+    assert abs(low[0] - 0.75) < 1e-12
     # the least of |P (x - q)|^2 - (g . x + g0)^2 over each clipped polygon
     g = rng.normal(size=(n, 3)) * 0.3
     g0 = rng.normal(size=n)
@@ -217,10 +246,10 @@ def test_the_pipeline_proves_every_region_face(knight_certified):
 
 def test_unproven_faces_are_removed(knight_certified):
     """Asked for more than some faces are proven to reach (Q_r raised above the least bounds
-    of a few faces, not above the grasp's own faces'), :func:`icr.widening.proven` removes at
-    most those faces (splitting them may prove some), keeps every other and every grasp face
-    first, and measures the aim points again on what is left; above a grasp face's bound it
-    refuses."""
+    of a few faces, not above the grasp's own faces'), :func:`icr.widening.proven` bounding
+    whole faces removes exactly those faces, keeps every other and every grasp face first, and
+    measures the aim points again on what is left (splitting keeps at least as many); above a
+    grasp face's bound it refuses."""
     from icr.errors import RegionError
     from icr.positioning import boundary_distance
     from icr.widening import proven
@@ -238,9 +267,10 @@ def test_unproven_faces_are_removed(knight_certified):
     below = sum(int((b < level).sum()) for b in bounds)
     assert below > 0  # else the test shows nothing
     raised = replace(cert, regions=replace(cert.regions, min_quality=level))
-    cut, found = proven(raised)
-    assert found["faces_removed"] <= below  # splitting may prove some of them
-    assert found["faces_removed"] > 0
+    cut, found = proven(raised, levels=0)  # whole faces only: exactly those below go
+    assert found["faces_removed"] == below
+    split, _ = proven(raised)  # split, some of them are proven after all
+    assert sum(map(len, split.regions.faces)) >= sum(map(len, cut.regions.faces))
     for region, old, b in zip(cut.regions.faces, cert.regions.faces, bounds, strict=True):
         assert region[0] == old[0]
         assert set(region) >= {f for f, x in zip(old, b, strict=True) if x >= level}
