@@ -691,8 +691,12 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
     table = _per_mesh(object_mesh, _edge_face_normals)
     n_a, n_b = _lookup_edges(table, a[edges], b[edges], len(verts))
     coplanar = np.einsum("sd,sd->s", n_a, n_b) > _COPLANAR  # False for an edge of one face
-    coplanar &= closed and not clip
-    face_normal[edges[coplanar]] = n_a[coplanar]
+    coplanar &= closed
+    # with clip, a flat edge keeps both its faces' normals (below), exactly
+    flat_edges = edges[coplanar] if clip else edges[:0]
+    flat_a, flat_b = n_a[coplanar], n_b[coplanar]
+    if not clip:
+        face_normal[edges[coplanar]] = n_a[coplanar]
     genuine_face = (kind == FACE) | (kind == BACK)
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
     slack = _polygon_slack(object_mesh)
@@ -712,7 +716,7 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
         parts.append(
             (at, *_cut_corners(x[owner[at]], vertex_cone_planes(object_mesh, a[at], slack)))
         )
-    width = max([4] + [poly.shape[1] for _, poly, _ in parts])
+    width = max([6 if flat_edges.size else 4] + [poly.shape[1] for _, poly, _ in parts])
     points = np.zeros((len(kind), width, 3))
     points[:, :3] = corners
     real_row = np.zeros((len(kind), width), dtype=bool)
@@ -749,6 +753,16 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
         gen_p[at, :4] = np.stack([p_lo, p_lo, p_hi, p_hi], axis=1)
         real_row[at] = False
         real_row[at, :4] = True
+    # flat edges with clip: a contact's normal lies on the arc between the two faces' (its
+    # wedge), a combination of theirs with weights summing to one or more, and the torque is
+    # linear in the centre: the wrenches of both normals at the triangle's corners
+    if flat_edges.size:
+        gen_n[flat_edges, :3] = flat_a[:, None, :]
+        gen_n[flat_edges, 3:6] = flat_b[:, None, :]
+        gen_p[flat_edges, :3] = x[owner[flat_edges]]
+        gen_p[flat_edges, 3:6] = x[owner[flat_edges]]
+        real_row[flat_edges] = False
+        real_row[flat_edges, :6] = True
     wrench = np.empty((len(real), width, 6))
     wrench[:, :, :3] = gen_n
     wrench[:, :, 3:] = cross(gen_p - c, gen_n) / float(torque_length)
