@@ -49,7 +49,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from .arrays import cross, distinct
-from .convex_polygons import SLACK, clipped, least_excess, polygon_distance, unit_normals
+from .convex_polygons import clipped, least_excess, polygon_distance, unit_normals
 from .fingertip_field import (
     BACK,
     EDGE,
@@ -59,6 +59,7 @@ from .fingertip_field import (
     _per_mesh,
     closest_points,
     face_prism_planes,
+    polygon_slack,
     vertex_cone_planes,
 )
 
@@ -85,7 +86,7 @@ def touchable_features(object_mesh, triangles) -> np.ndarray:
     if n_tri == 0:
         return np.full((0, 1, 3), -1, dtype=np.int64)
     geo = _per_mesh(object_mesh, _Geometry)
-    slack = SLACK * geo.size
+    slack = polygon_slack(object_mesh)
     centre = tri.mean(axis=1)
     rho = np.linalg.norm(tri - centre[:, None], axis=2).max(axis=1)
     bound, slope, level = _distance_bound(object_mesh, geo, tri, centre, rho)
@@ -269,7 +270,6 @@ class _Geometry:
         self.vertices = np.asarray(mesh.vertices, dtype=float)
         self.faces = np.asarray(mesh.faces, dtype=np.int64)
         self.triangles = self.vertices[self.faces]
-        self.size = float(np.linalg.norm(np.ptp(self.vertices, axis=0)))
         self.n_faces = len(self.faces)
         self.edges = np.asarray(mesh.edges_unique, dtype=np.int64)  # (e, 2), a < b
         self.n_edges = len(self.edges)

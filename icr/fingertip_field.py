@@ -273,7 +273,6 @@ def contact_sets(
     coplanar: bool = True,
     reference_point=None,
     torque_length: float = 1.0,
-    clip: bool = False,
 ) -> ContactSets:
     """The object faces touched by fingertips centred on each of the given faces.
 
@@ -297,14 +296,13 @@ def contact_sets(
         ones are added.
 
     reference_point, torque_length : optional
-        With a reference point, the feature generators are computed too.
-    clip : bool
-        Generators from the part of the face each feature can be touched from
-        (:func:`feature_generator_table`); without (the certification's), from the whole face.
-        Certifying with the parts changed which grasps the tolerance objective kept, not
-        always for the wider: at full effort the YCB mug's tolerance went from 2.42 to 2.05 mm
-        and the drill's from 3.10 to 3.18, with fewer boundary splits (6,000 region faces on
-        the mug where there had been 72,000). The proof (:mod:`icr.contact_proof`) uses them.
+        With a reference point, the feature generators are computed too, over the whole face
+        (:func:`feature_generator_table` without ``clip``). Certifying with the parts of the
+        face each feature can be touched from changed which grasps the tolerance objective
+        kept, not always for the wider: at full effort the YCB mug's tolerance went from 2.42
+        to 2.05 mm and the drill's from 3.10 to 3.18, with fewer boundary splits (6,000 region
+        faces on the mug where there had been 72,000). The proof (:mod:`icr.contact_proof`)
+        takes the parts.
 
     Returns
     -------
@@ -350,7 +348,7 @@ def contact_sets(
     table = None
     if reference_point is not None:
         table = feature_generator_table(
-            object_mesh, tri, features, reference_point, torque_length, clip=clip
+            object_mesh, tri, features, reference_point, torque_length, clip=False
         )
     return ContactSets(
         touched=touched,
@@ -602,7 +600,13 @@ def _build_vertex_neighbours(object_mesh):
     return start.astype(np.int64), ends[:, 1].copy()
 
 
-def _polygon_slack(object_mesh) -> float:
+def polygon_slack(object_mesh) -> float:
+    """The slack of every half-space and distance comparison on this object
+    (:data:`icr.convex_polygons.SLACK` of its size), computed once per mesh."""
+    return _per_mesh(object_mesh, _build_polygon_slack)
+
+
+def _build_polygon_slack(object_mesh) -> float:
     from .convex_polygons import SLACK
 
     return SLACK * float(np.linalg.norm(np.ptp(np.asarray(object_mesh.vertices), axis=0)))
@@ -699,7 +703,7 @@ def _feature_wrenches(object_mesh, triangles, features, reference_point, torque_
         face_normal[edges[coplanar]] = n_a[coplanar]
     genuine_face = (kind == FACE) | (kind == BACK)
     kind = np.where(np.isfinite(face_normal[:, 0]), FACE, kind)
-    slack = _polygon_slack(object_mesh)
+    slack = polygon_slack(object_mesh) if clip else 0.0
     # the part of the triangle each feature can be touched from (the triangle for the pieces
     # of a flat patch, whose prism is the patch's)
     corners = np.zeros((len(kind), 3, 3))
