@@ -85,6 +85,12 @@ class ContactSurface:
         certified; Algorithms 1 and 2 and the tolerance search compare grasps with these
         (:meth:`estimate_generators`), the guarantee never. Faces split by :meth:`subdivided`
         carry their whole sets here too. None: the whole faces'.
+    sole_features : (n, 3) int or None
+        Fingertip surfaces: the one object feature (``(kind, a, b)``, as in
+        :func:`icr.fingertip_field.features_of`) that every sample of each face touched, a row
+        of -1 where they touched several; the pieces :meth:`subdivided` splits from such a
+        face take it over (:func:`icr.fingertip_field.inherited_sets`). None: every piece is
+        sampled again.
     units : str
         The unit of the file's coordinates (``mesh`` is in metres): ``"m"``, ``"cm"``, ...
     body : str or None
@@ -112,6 +118,7 @@ class ContactSurface:
     fingertip: object | None = None
     contact_generators: np.ndarray | None = None
     core_generators: np.ndarray | None = None
+    sole_features: np.ndarray | None = None
     units: str = "m"
     body: str | None = None
 
@@ -403,7 +410,7 @@ class ContactSurface:
             ``finger_radius`` out of range, or the surface is not the input mesh.
         """
         from .fingertip import fingertip_surface
-        from .fingertip_field import contact_sets
+        from .fingertip_field import contact_sets, sole_features
 
         if self.kind not in ("mesh", "refined"):
             raise ParameterError(f"fingertips need the object's mesh; this surface is {self.kind}")
@@ -455,6 +462,7 @@ class ContactSurface:
             touched=whole.touched,
             contact_generators=whole.table,
             core_generators=sets.table,
+            sole_features=sole_features(whole.features),
             wrenches=wrenches,
         )
         # faces whose contact wrenches spread far from their centroid's can carry no guarantee:
@@ -525,7 +533,7 @@ class ContactSurface:
         def inherit(values):
             return None if values is None else np.asarray(values)[parent]
 
-        touched = wrenches = generators = cores = None
+        touched = wrenches = generators = cores = sole = None
         children = np.flatnonzero(fresh)
         if self.touched is not None and children.size == 0:  # nothing split: the same faces
             touched, wrenches = self.touched[parent], self.wrenches[parent]
@@ -533,33 +541,61 @@ class ContactSurface:
                 generators = self.contact_generators.take(parent)
             if self.core_generators is not None:
                 cores = self.core_generators.take(parent)
-        elif self.touched is not None:  # what the new faces touch, sampled again
-            from .fingertip_field import contact_sets
+            if self.sole_features is not None:
+                sole = self.sole_features[parent]
+        elif self.touched is not None:  # what the new faces touch
+            from .fingertip_field import contact_sets, inherited_sets, sole_features
 
-            sets = contact_sets(
-                self.base.mesh,
-                mesh.vertices,
-                mesh.faces[children],
-                reference_point=self.reference_point,
-                torque_length=self.torque_length,
-            )
-            if self.contact_generators is not None:
-                generators = self.contact_generators.take(parent).replaced(children, sets.table)
-            if self.core_generators is not None:  # a split face's estimate is its whole sets
-                cores = self.core_generators.take(parent).replaced(children, sets.table)
             touched = self.touched[parent]  # a copy, widened only if a child touches more
-            extra = sets.touched.shape[1] - touched.shape[1]
-            if extra > 0:
-                touched = np.pad(touched, ((0, 0), (0, extra)), constant_values=-1)
-            touched[children] = -1
-            touched[children, : sets.touched.shape[1]] = sets.touched
             wrenches = self.wrenches[parent].copy()
-            wrenches[children] = contact_wrenches(
-                sets.centroid_contacts,
-                sets.centroid_normals,
-                self.reference_point,
-                self.torque_length,
-            )
+            sole = None if self.sole_features is None else self.sole_features[parent]
+            generators = None
+            if self.contact_generators is not None:
+                generators = self.contact_generators.take(parent)
+            cores = None
+            if self.core_generators is not None:
+                cores = self.core_generators.take(parent)
+            # pieces of a face whose samples all touched one feature take it over; the others
+            # are sampled again
+            one = np.zeros(len(children), dtype=bool) if sole is None else sole[children, 0] >= 0
+            tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
+            for at, again in ((children[~one], True), (children[one], False)):
+                if at.size == 0:
+                    continue
+                if again:
+                    sets = contact_sets(
+                        self.base.mesh,
+                        mesh.vertices,
+                        mesh.faces[at],
+                        reference_point=self.reference_point,
+                        torque_length=self.torque_length,
+                    )
+                    extra = sets.touched.shape[1] - touched.shape[1]
+                    if extra > 0:
+                        touched = np.pad(touched, ((0, 0), (0, extra)), constant_values=-1)
+                    touched[at] = -1
+                    touched[at, : sets.touched.shape[1]] = sets.touched
+                    if sole is not None:
+                        sole[at] = sole_features(sets.features)
+                else:
+                    sets = inherited_sets(
+                        self.base.mesh,
+                        tri[at],
+                        sole[at][:, None, :],
+                        touched[at],
+                        self.reference_point,
+                        self.torque_length,
+                    )
+                if generators is not None:
+                    generators = generators.replaced(at, sets.table)
+                if cores is not None:  # a split face's estimate is its whole sets
+                    cores = cores.replaced(at, sets.table)
+                wrenches[at] = contact_wrenches(
+                    sets.centroid_contacts,
+                    sets.centroid_normals,
+                    self.reference_point,
+                    self.torque_length,
+                )
         fine = _analysed(
             self,
             mesh,
@@ -575,6 +611,7 @@ class ContactSurface:
             touched=touched,
             contact_generators=generators,
             core_generators=cores,
+            sole_features=sole,
             seedable=inherit(self.seedable),
             # the central child's centroid is its face's: the same contact, the same wrench,
             # so the grasp's hull is unchanged

@@ -220,6 +220,52 @@ def test_splitting_nothing_keeps_a_fingertip_surface():
         np.testing.assert_array_equal(fine.generators(every), surface.generators(every))
 
 
+def test_pieces_of_a_face_with_one_feature_take_it_over_as_sampling_them_finds():
+    """Faces split by ``subdivided`` whose samples all touched one feature pass it to their
+    pieces without sampling them; against sampling every piece again (``contact_sets``): the
+    same features, object faces, generators and centroid wrenches, on a patch of the knight's
+    faces split once and then split again (the pieces of pieces inherit in turn)."""
+    from icr.fingertip_field import sole_features
+
+    surface = _fingertip_surface(MODELS / "knight.obj", 0.0044)
+    one = surface.sole_features[:, 0] >= 0
+    patch = np.concatenate(  # faces of one feature and of several, side by side
+        [np.flatnonzero(surface.valid & one)[:200], np.flatnonzero(surface.valid & ~one)[:200]]
+    )
+    once, first, _ = surface.subdivided(patch, 1)
+    split = np.flatnonzero(np.isin(first, patch))
+    fine, parent, _ = once.subdivided(split, 1)
+    sole = once.sole_features
+    pieces = np.flatnonzero(np.isin(parent, split))
+    inherited = pieces[sole[parent[pieces], 0] >= 0]
+    assert inherited.size > 1000 and inherited.size < pieces.size  # both paths are taken
+    again = contact_sets(
+        surface.base.mesh,
+        fine.mesh.vertices,
+        fine.mesh.faces[pieces],
+        reference_point=surface.reference_point,
+        torque_length=surface.torque_length,
+    )
+    np.testing.assert_array_equal(fine.sole_features[pieces], sole_features(again.features))
+    width = again.touched.shape[1]
+    np.testing.assert_array_equal(fine.touched[pieces, :width], again.touched)
+    assert (fine.touched[pieces, width:] == -1).all()
+    for k, f in enumerate(pieces):
+        np.testing.assert_allclose(fine.contact_generators.face(f), again.table.face(k), atol=1e-12)
+    from icr.wrench import contact_wrenches
+
+    np.testing.assert_allclose(
+        fine.wrenches[pieces],
+        contact_wrenches(
+            again.centroid_contacts,
+            again.centroid_normals,
+            surface.reference_point,
+            surface.torque_length,
+        ),
+        atol=1e-12,
+    )
+
+
 def test_face_lists_agree_with_trimeshs_padded_vertex_faces():
     """The list-based unions of faces around features, coplanar rings and flat-vertex normals
     equal slow references built on trimesh's padded ``vertex_faces`` (tests/reference.py), on
