@@ -416,7 +416,11 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
     on a surface of fingertip centres, fingertips of radius ``r`` centred in two regions can
     overlap only if ``lower < 2 r``, and do for some placements if ``upper < 2 r``. ``aims``:
     the regions' aim points ``(k, 3)``, whose lines give the gap bound (:func:`separated_regions`
-    cuts regions apart along them). None for fewer than two regions."""
+    cuts regions apart along them). None for fewer than two regions.
+
+    Pairs are taken nearest first by their bounding spheres; a pair whose vertices all lie
+    farther apart than both the least distance found and the lower bound (plus the two longest
+    edges) can change neither, and its nearest-vertex search stops there."""
     if len(regions) < 2:
         return None
     points, edges = _vertices_and_edges(surface, regions)
@@ -424,16 +428,34 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
     if centres is None:
         centres = np.array([p.mean(axis=0) for p in points])
     trees = [cKDTree(p) for p in points]
+    mid = [p.mean(axis=0) for p in points]
+    reach = [float(np.linalg.norm(p - c, axis=1).max()) for p, c in zip(points, mid, strict=True)]
+    pairs = [(i, j) for i in range(len(regions)) for j in range(i + 1, len(regions))]
+    apart = {  # no two vertices of the pair are nearer than this
+        (i, j): max(float(np.linalg.norm(mid[i] - mid[j])) - reach[i] - reach[j], 0.0)
+        for i, j in pairs
+    }
     best, lower = None, np.inf
-    for i in range(len(regions)):
-        for j in range(i + 1, len(regions)):
-            d = float(trees[j].query(points[i])[0].min())
-            if best is None or d < best[0]:
-                best = (d, i, j)
-            gap = _gap_along(points[i], points[j], _direction(centres[i], centres[j]))
-            lower = min(lower, max(d - edges[i] - edges[j], gap, 0.0))
+    for i, j in sorted(pairs, key=lambda ij: apart[ij]):
+        cap = max(np.inf if best is None else best[0], lower + edges[i] + edges[j])
+        if apart[(i, j)] > cap:
+            continue
+        d = _least_distance(trees[j], points[i], cap)
+        if d > cap:
+            continue  # farther than both bounds: changes neither
+        if best is None or (d, i, j) < best:
+            best = (d, i, j)
+        gap = _gap_along(points[i], points[j], _direction(centres[i], centres[j]))
+        lower = min(lower, max(d - edges[i] - edges[j], gap, 0.0))
     d, i, j = best
     return Clearance((i, j), d, lower)
+
+
+def _least_distance(tree, points, cap=np.inf) -> float:
+    """The least distance from ``points`` to the points of ``tree``, exactly where it is at
+    most ``cap``; ``inf`` where every point is farther (the search stops at ``cap``)."""
+    bound = np.nextafter(cap, np.inf) if np.isfinite(cap) else np.inf
+    return float(tree.query(points, distance_upper_bound=bound)[0].min())
 
 
 def clearance_beside_seeds(surface, regions, aims=None) -> Clearance | None:
@@ -472,7 +494,7 @@ def separated_regions(surface, regions, aim_points_, seeds=()) -> tuple[tuple, i
     trees = [cKDTree(x) for x in points]
     for i in range(len(out)):
         for j in range(i + 1, len(out)):
-            near = float(trees[j].query(points[i])[0].min())
+            near = _least_distance(trees[j], points[i], 2 * r + edges[i] + edges[j])
             if near - edges[i] - edges[j] >= 2 * r:
                 continue  # too far apart for fingertips to meet
             u = _direction(aims[i], aims[j])

@@ -179,6 +179,42 @@ def test_clearance_bounds_the_distance_between_region_points(knight_surface):
     assert cdist(pa, pb).min() >= c.lower
 
 
+def test_clearance_of_many_regions_against_every_pair(knight_surface):
+    """Seven patches of the knight, some overlapping, some far apart: the pair, ``upper`` and
+    ``lower`` equal brute force over every pair of regions (cdist over all their vertices; the
+    nearest pair first in index order on a tie), with and without aim points, although most
+    pairs' searches stop early."""
+    from scipy.spatial.distance import cdist
+
+    from icr.positioning import region_clearance
+
+    rng = np.random.default_rng(7)
+    tri = knight_surface.mesh.triangles
+    for trial in range(6):
+        centres = knight_surface.points[rng.choice(knight_surface.n_faces, 7, replace=False)]
+        sizes = rng.uniform(0.003, 0.012, 7)
+        regions = []
+        for c, size in zip(centres, sizes, strict=True):
+            faces = np.flatnonzero(np.linalg.norm(tri - c, axis=2).max(axis=1) < size)
+            regions.append(faces if faces.size else np.array([0]))
+        aims = centres if trial % 2 else None
+        got = region_clearance(knight_surface, regions, aims)
+        verts = [np.unique(tri[r].reshape(-1, 3), axis=0) for r in regions]
+        edge = [np.linalg.norm(tri[r] - np.roll(tri[r], 1, axis=1), axis=2).max() for r in regions]
+        mids = [v.mean(axis=0) for v in verts] if aims is None else list(aims)
+        best, lower = None, np.inf
+        for i in range(7):
+            for j in range(i + 1, 7):
+                d = cdist(verts[i], verts[j]).min()
+                best = (d, i, j) if best is None or d < best[0] else best
+                u = (mids[j] - mids[i]) / np.linalg.norm(mids[j] - mids[i])
+                gap = (verts[j] @ u).min() - (verts[i] @ u).max()
+                lower = min(lower, max(d - edge[i] - edge[j], gap, 0.0))
+        assert got.pair == best[1:]
+        assert got.upper == pytest.approx(best[0], abs=1e-15)
+        assert got.lower == pytest.approx(lower, abs=1e-15)
+
+
 def test_fingertips_within_the_tolerance_keep_apart():
     """Spheres of radius r centred within t of aim points at least d apart keep their centres
     d - 2 t apart: the tolerance is at most (d - 2 r) / 2, and nil when the aim points are
