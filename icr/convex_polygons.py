@@ -49,12 +49,16 @@ def clipped(tri, planes):
     """Each triangle clipped by its half-spaces ``(normal (p, 3), offset (p,))`` in turn, the
     emptied ones dropped as they empty: ``(polygons, counts, indices of the non-empty)``.
     Triangles inside all their half-spaces (most faces of a surface of centres lie inside the
-    prism of the object face they touch) are kept whole without clipping."""
+    prism of the object face they touch) are kept whole without clipping, and those with every
+    corner outside one of them (most candidate features of the proof) dropped at once."""
     tri = np.asarray(tri, dtype=float)
     whole = np.ones(len(tri), dtype=bool)
+    empty = np.zeros(len(tri), dtype=bool)  # every corner outside one half-space: nothing left
     for normal, offset in planes:
-        whole &= (np.einsum("pkd,pd->pk", tri, normal) >= -offset[:, None]).all(axis=1)
-    alive = np.flatnonzero(~whole)
+        height = np.einsum("pkd,pd->pk", tri, normal)
+        whole &= (height >= -offset[:, None]).all(axis=1)
+        empty |= ~(height + offset[:, None] >= 0).any(axis=1)  # as clip() compares
+    alive = np.flatnonzero(~whole & ~empty)
     poly = tri[alive]
     count = np.full(len(alive), 3, dtype=np.int64)
     for normal, offset in planes:
