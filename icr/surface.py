@@ -409,6 +409,8 @@ class ContactSurface:
         ParameterError
             ``finger_radius`` out of range, or the surface is not the input mesh.
         """
+        from concurrent.futures import ThreadPoolExecutor
+
         from .fingertip import fingertip_surface
         from .fingertip_field import contact_sets, sole_features
 
@@ -420,28 +422,34 @@ class ContactSurface:
         tri = np.asarray(tips.vertices)[np.asarray(tips.faces)]
         centre = tri.mean(axis=1, keepdims=True)
         core = (centre + (tri - centre) * SEED_SHRINK).reshape(-1, 3)
-        sets = contact_sets(
-            self.mesh,
-            core,
-            np.arange(len(core)).reshape(-1, 3),
-            coplanar=False,
-            reference_point=self.reference_point,
-            torque_length=self.torque_length,
-        )
-        # and on the whole face, for the guarantee: regions grow over faces that certification
-        # never splits (fitted zones reach past the split band), and a face admitted by its
-        # core's sets alone was no guarantee for the rest of it (on spot, 8 mm fingertips,
-        # fingertips centred on 3 of 14,200 region faces touched with wrenches reaching only
-        # 0.031 Q_r, and MuJoCo's contact normals left the analysed cones by up to 6.7 degrees)
-        whole = contact_sets(
-            self.mesh,
-            tips.vertices,
-            tips.faces,
-            vertex_contacts=np.asarray(tips.vertex_contacts, dtype=float),
-            vertex_contact_faces=np.asarray(tips.vertex_contact_faces, dtype=np.int64),
-            reference_point=self.reference_point,
-            torque_length=self.torque_length,
-        )
+        # in a second thread: the two sets are independent, and numpy and libigl release the
+        # interpreter for their large operations
+        with ThreadPoolExecutor(1) as pool:
+            core_sets = pool.submit(
+                contact_sets,
+                self.mesh,
+                core,
+                np.arange(len(core)).reshape(-1, 3),
+                coplanar=False,
+                reference_point=self.reference_point,
+                torque_length=self.torque_length,
+            )
+            # and on the whole face, for the guarantee: regions grow over faces that
+            # certification never splits (fitted zones reach past the split band), and a face
+            # admitted by its core's sets alone was no guarantee for the rest of it (on spot,
+            # 8 mm fingertips, fingertips centred on 3 of 14,200 region faces touched with
+            # wrenches reaching only 0.031 Q_r, and MuJoCo's contact normals left the analysed
+            # cones by up to 6.7 degrees)
+            whole = contact_sets(
+                self.mesh,
+                tips.vertices,
+                tips.faces,
+                vertex_contacts=np.asarray(tips.vertex_contacts, dtype=float),
+                vertex_contact_faces=np.asarray(tips.vertex_contact_faces, dtype=np.int64),
+                reference_point=self.reference_point,
+                torque_length=self.torque_length,
+            )
+            sets = core_sets.result()
         mesh = tips.to_trimesh()
         normals = -np.asarray(mesh.face_normals, dtype=float)
         area = mesh.area_faces
