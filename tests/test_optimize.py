@@ -132,9 +132,11 @@ def test_spacing_mask_agrees_with_brute_force(box_surface):
 
 
 def test_algorithm_2_keeps_fingertips_apart(monkeypatch):
-    """On the box with 8 mm fingertips (seed 0, as the pipeline runs it) Algorithm 2 without
-    the spacing puts two fingertip centres 7.25 mm apart, so the two would overlap; with it no
-    two of the 8 mm fingertips do, for three seeds, and the optimum is still force closure."""
+    """On the box with 8 mm fingertips Algorithm 2 without the spacing puts two fingertip
+    centres nearer than 16 mm for some seed, so the two would overlap (which seed follows the
+    last bits of sums: seed 0 at 7.25 mm on one machine, seed 1 at 15.8 mm on another of the
+    same kind whose OpenBLAS picks other kernels); with it no two of the 8 mm fingertips do,
+    for that seed and three others, and the optimum is still force closure."""
     import warnings
 
     from scipy.spatial.distance import pdist
@@ -153,10 +155,10 @@ def test_algorithm_2_keeps_fingertips_apart(monkeypatch):
         opt = icr.optimize_grasp(surface, start, coverage="face", rng=rng).grasp
         return opt, float(pdist(surface.points[np.asarray(opt.faces)]).min())
 
-    for seed in range(3):
-        opt, least = optimum(seed)
-        assert least >= 0.016 and opt.quality > 0 and opt.face_quality > 0, (seed, least)
     with monkeypatch.context() as m:
         m.setattr(Spacing, "of", classmethod(lambda cls, s: None))
-        _, unspaced = optimum(0)
-    assert unspaced < 0.016  # without the spacing this seed's fingertips overlap
+        overlapping = next((s for s in range(16) if optimum(s)[1] < 0.016), None)
+    assert overlapping is not None  # else the test shows nothing
+    for seed in sorted({overlapping, 0, 1, 2}):
+        opt, least = optimum(seed)
+        assert least >= 0.016 and opt.quality > 0 and opt.face_quality > 0, (seed, least)
