@@ -160,8 +160,14 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
     along the path (a bottleneck path); 0 for the seed, which every disc holds. ``inf`` beyond
     ``limit``.
 
-    Relaxed over all faces at once until nothing changes: ``r = max(near, min(r, r of the
-    neighbours))``; each pass carries the radii one ring further."""
+    A minimum spanning tree (scipy) of the neighbour graph, each edge weighed by the larger
+    distance of its two faces (the seed's taken as 0), holds a bottleneck path from the seed
+    to every face; the largest weight along each tree path is found by pointer doubling. The
+    radii are distances of the faces themselves, so exactly those a relaxation over the graph
+    gives, in a fraction of its passes (one per ring of faces)."""
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import breadth_first_order, minimum_spanning_tree
+
     corner = np.linalg.norm(np.asarray(surface.mesh.vertices) - np.asarray(point), axis=1)
     near = corner[np.asarray(surface.mesh.faces)].min(axis=1)
     sub = np.flatnonzero((near <= limit) & surface.valid)
@@ -169,20 +175,30 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
     radius[seed] = 0.0  # a disc always holds its aim point's face
     if not (near[seed] <= limit and surface.valid[seed]):
         return radius
-    graph = surface.neighbours[sub][:, sub].tocsr()
-    rows = np.flatnonzero(np.diff(graph.indptr) > 0)
-    starts = graph.indptr[rows]
-    local = np.full(len(sub), np.inf)
-    local[np.searchsorted(sub, seed)] = 0.0
-    floor = near[sub]
-    while True:
-        best = np.full(len(sub), np.inf)
-        best[rows] = np.minimum.reduceat(local[graph.indices], starts)
-        new = np.minimum(local, np.maximum(floor, best))
-        if np.array_equal(new, local):
+    root = int(np.searchsorted(sub, seed))
+    floor = near[sub].copy()
+    floor[root] = 0.0
+    graph = surface.neighbours[sub][:, sub].tocoo()
+    weight = np.maximum(floor[graph.row], floor[graph.col])
+    # the tree ignores weights of zero: the least subnormal leaves every other weight as it is
+    tree = minimum_spanning_tree(
+        csr_matrix((weight + 5e-324, (graph.row, graph.col)), shape=graph.shape)
+    )
+    order, parent = breadth_first_order(tree, root, directed=False, return_predecessors=True)
+    up = np.arange(len(sub))
+    up[order[1:]] = parent[order[1:]]
+    worst = np.zeros(len(sub))
+    worst[order] = np.maximum(floor[order], floor[up[order]])  # the edge to the parent
+    while True:  # the largest weight over 1, 2, 4, ... edges towards the seed
+        further = up[up]
+        if np.array_equal(further, up):
             break
-        local = new
+        worst = np.maximum(worst, worst[up])
+        up = further
+    local = np.full(len(sub), np.inf)
+    local[order] = worst[order]
     radius[sub] = local
+    radius[seed] = 0.0
     return radius
 
 

@@ -197,3 +197,31 @@ def flat_vertex_normals_padded(mesh):
         if row.size and v not in border and (normals[row] @ normals[row[0]] > 1 - 1e-12).all():
             out[v] = normals[row[0]]
     return out
+
+
+def disc_radii_relaxed(surface, seed: int, point, limit: float) -> np.ndarray:
+    """Bottleneck radii of discs about ``point`` (:func:`icr.zone_fit._disc_radii`) by plain
+    relaxation over the neighbour graph until nothing changes: ``r = max(near, min(r, r of the
+    neighbours))``, one ring further per pass."""
+    corner = np.linalg.norm(np.asarray(surface.mesh.vertices) - np.asarray(point), axis=1)
+    near = corner[np.asarray(surface.mesh.faces)].min(axis=1)
+    sub = np.flatnonzero((near <= limit) & surface.valid)
+    radius = np.full(surface.n_faces, np.inf)
+    radius[seed] = 0.0
+    if not (near[seed] <= limit and surface.valid[seed]):
+        return radius
+    graph = surface.neighbours[sub][:, sub].tocsr()
+    rows = np.flatnonzero(np.diff(graph.indptr) > 0)
+    starts = graph.indptr[rows]
+    local = np.full(len(sub), np.inf)
+    local[np.searchsorted(sub, seed)] = 0.0
+    floor = near[sub]
+    while True:
+        best = np.full(len(sub), np.inf)
+        best[rows] = np.minimum.reduceat(local[graph.indices], starts)
+        new = np.minimum(local, np.maximum(floor, best))
+        if np.array_equal(new, local):
+            break
+        local = new
+    radius[sub] = local
+    return radius

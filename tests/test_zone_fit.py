@@ -288,3 +288,26 @@ def test_disc_radii_match_growing_each_disc(knight_surface):
                     reached.add(int(g))
                     frontier.append(int(g))
         assert set(np.flatnonzero(radii <= t).tolist()) == reached
+
+
+def test_disc_radii_equal_a_relaxation_over_the_graph(knight_surface):
+    """The spanning tree's bottleneck radii equal, bit for bit, those of relaxing the
+    neighbour graph ring by ring (tests/reference.py), for seeds and limits across the knight
+    and on its fingertip surface split about a patch (invalid faces, faces of several sizes)."""
+    import warnings
+
+    from reference import disc_radii_relaxed
+
+    from icr.zone_fit import _disc_radii
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        tips = knight_surface.with_fingertips(0.0044)
+    fine, _, _ = tips.subdivided(np.flatnonzero(tips.valid)[:300], 2)
+    rng = np.random.default_rng(2)
+    for s in (knight_surface, fine):
+        for seed in rng.choice(np.flatnonzero(s.valid), 6, replace=False):
+            point = s.mesh.triangles[seed].mean(axis=0)
+            for limit in (0.003, 0.012, 1.0):
+                got = _disc_radii(s, int(seed), point, limit)
+                np.testing.assert_array_equal(got, disc_radii_relaxed(s, int(seed), point, limit))
