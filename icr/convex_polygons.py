@@ -45,6 +45,12 @@ def clip(poly, count, normal, offset):
     return out, new_count
 
 
+_EMPTY_MARGIN = 1e-12
+"""How far outside a half-space, relative to the size of the terms compared, a triangle's
+corners must all lie for :func:`clipped` to drop it before clipping (rounding is about 1e-16
+of them)."""
+
+
 def clipped(tri, planes):
     """Each triangle clipped by its half-spaces ``(normal (p, 3), offset (p,))`` in turn, the
     emptied ones dropped as they empty: ``(polygons, counts, indices of the non-empty)``.
@@ -53,11 +59,15 @@ def clipped(tri, planes):
     corner outside one of them (most candidate features of the proof) dropped at once."""
     tri = np.asarray(tri, dtype=float)
     whole = np.ones(len(tri), dtype=bool)
-    empty = np.zeros(len(tri), dtype=bool)  # every corner outside one half-space: nothing left
+    # every corner outside one half-space by more than rounding: no corner that clipping by
+    # the planes before it interpolates can come out inside it, so clip() would empty it
+    empty = np.zeros(len(tri), dtype=bool)
+    size = np.abs(tri).max(axis=(1, 2))
     for normal, offset in planes:
         height = np.einsum("pkd,pd->pk", tri, normal)
         whole &= (height >= -offset[:, None]).all(axis=1)
-        empty |= ~(height + offset[:, None] >= 0).any(axis=1)  # as clip() compares
+        scale = np.abs(normal).sum(axis=1) * size + np.abs(offset)
+        empty |= (height + offset[:, None] < -_EMPTY_MARGIN * scale[:, None]).all(axis=1)
     alive = np.flatnonzero(~whole & ~empty)
     poly = tri[alive]
     count = np.full(len(alive), 3, dtype=np.int64)

@@ -177,11 +177,12 @@ def run_pipeline(
     certified_seeds = coverage == "face" and surface.touched is not None
     if certified_seeds:
         # on a fingertip surface the cores' contact sets only guide the search: Q is the face
-        # quality of the optimum's faces split and sampled again (the certified sets)
+        # quality of the optimum's faces split and sampled again (the certified sets; a piece
+        # of a face whose samples all touched one feature takes that feature over)
         from .widening import certified_face_quality
 
         t0 = time.perf_counter()
-        report(stage, f"{STAGES[2]}: the optimum's faces split and sampled again")
+        report(stage, f"{STAGES[2]}: the optimum's faces split, their contacts found again")
         q_cert = certified_face_quality(surface, opt.grasp, refine_levels, tolerances)
         if q_cert <= tolerances.no_closure_quality:
             raise RegionError(

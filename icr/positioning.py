@@ -420,7 +420,9 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
 
     Pairs are taken nearest first by their bounding spheres; a pair whose vertices all lie
     farther apart than both the least distance found and the lower bound (plus the two longest
-    edges) can change neither, and its nearest-vertex search stops there."""
+    edges), by a margin of :data:`_CAP_MARGIN` beyond rounding, can change neither, and its
+    nearest-vertex search stops there: the pair and both bounds are those of searching every
+    pair whole, ties (the first pair in index order) included."""
     if len(regions) < 2:
         return None
     points, edges = _vertices_and_edges(surface, regions)
@@ -431,24 +433,31 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
     mid = [p.mean(axis=0) for p in points]
     reach = [float(np.linalg.norm(p - c, axis=1).max()) for p, c in zip(points, mid, strict=True)]
     pairs = [(i, j) for i in range(len(regions)) for j in range(i + 1, len(regions))]
-    apart = {  # no two vertices of the pair are nearer than this
-        (i, j): max(float(np.linalg.norm(mid[i] - mid[j])) - reach[i] - reach[j], 0.0)
-        for i, j in pairs
-    }
+    apart = {}  # no two vertices of the pair are nearer than this (less the margin)
+    for i, j in pairs:
+        centres_apart = float(np.linalg.norm(mid[i] - mid[j]))
+        scale = centres_apart + reach[i] + reach[j]
+        apart[(i, j)] = centres_apart - reach[i] - reach[j] - _CAP_MARGIN * scale
     best, lower = None, np.inf
     for i, j in sorted(pairs, key=lambda ij: apart[ij]):
         cap = max(np.inf if best is None else best[0], lower + edges[i] + edges[j])
+        cap *= 1 + _CAP_MARGIN
         if apart[(i, j)] > cap:
             continue
         d = _least_distance(trees[j], points[i], cap)
-        if d > cap:
-            continue  # farther than both bounds: changes neither
+        if not np.isfinite(d):
+            continue  # every vertex pair beyond both bounds: changes neither
         if best is None or (d, i, j) < best:
             best = (d, i, j)
         gap = _gap_along(points[i], points[j], _direction(centres[i], centres[j]))
         lower = min(lower, max(d - edges[i] - edges[j], gap, 0.0))
     d, i, j = best
     return Clearance((i, j), d, lower)
+
+
+_CAP_MARGIN = 1e-9
+"""Relative margin of the clearance searches' caps: a distance beyond a cap by this much is
+beyond it whatever the rounding of the sums compared with it (about 1e-16 of them)."""
 
 
 def _least_distance(tree, points, cap=np.inf) -> float:
@@ -494,7 +503,8 @@ def separated_regions(surface, regions, aim_points_, seeds=()) -> tuple[tuple, i
     trees = [cKDTree(x) for x in points]
     for i in range(len(out)):
         for j in range(i + 1, len(out)):
-            near = _least_distance(trees[j], points[i], 2 * r + edges[i] + edges[j])
+            cap = (2 * r + edges[i] + edges[j]) * (1 + _CAP_MARGIN)
+            near = _least_distance(trees[j], points[i], cap)  # inf: beyond the cap
             if near - edges[i] - edges[j] >= 2 * r:
                 continue  # too far apart for fingertips to meet
             u = _direction(aims[i], aims[j])

@@ -298,8 +298,9 @@ def _estimate(surface, faces, min_quality, tolerances) -> Candidate | None:
 def certified_face_quality(
     surface, grasp: Grasp, levels: int, tolerances=DEFAULT_TOLERANCES
 ) -> float:
-    """Face quality of a grasp whose faces are split ``levels`` times and sampled again (on a
-    fingertip surface the children's contact sets are the guarantee's, as in
+    """Face quality of a grasp whose faces are split ``levels`` times and sampled again (pieces
+    of a face whose samples all touched one feature take it over; on a fingertip surface the
+    children's contact sets are the certification's, as in
     :func:`certify_regions`); ``-inf`` if its wrenches span less than R^6."""
     fine, _, central = surface.subdivided(np.asarray(grasp.faces), levels)
     faces = central[np.asarray(grasp.faces)]

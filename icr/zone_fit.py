@@ -180,9 +180,10 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
     floor[root] = 0.0
     graph = surface.neighbours[sub][:, sub].tocoo()
     weight = np.maximum(floor[graph.row], floor[graph.col])
-    # the tree ignores weights of zero: the least subnormal leaves every other weight as it is
+    # the tree ignores weights of zero: the least normal float leaves every distance as it is
+    # (a subnormal would vanish where a library flushes them to zero)
     tree = minimum_spanning_tree(
-        csr_matrix((weight + 5e-324, (graph.row, graph.col)), shape=graph.shape)
+        csr_matrix((weight + np.finfo(float).tiny, (graph.row, graph.col)), shape=graph.shape)
     )
     order, parent = breadth_first_order(tree, root, directed=False, return_predecessors=True)
     up = np.arange(len(sub))

@@ -251,10 +251,10 @@ def test_pieces_of_a_face_with_one_feature_take_it_over_as_sampling_them_finds()
     np.testing.assert_array_equal(fine.touched[pieces, :width], again.touched)
     assert (fine.touched[pieces, width:] == -1).all()
     for k, f in enumerate(pieces):
-        np.testing.assert_allclose(fine.contact_generators.face(f), again.table.face(k), atol=1e-12)
+        np.testing.assert_array_equal(fine.contact_generators.face(f), again.table.face(k))
     from icr.wrench import contact_wrenches
 
-    np.testing.assert_allclose(
+    np.testing.assert_array_equal(
         fine.wrenches[pieces],
         contact_wrenches(
             again.centroid_contacts,
@@ -262,7 +262,6 @@ def test_pieces_of_a_face_with_one_feature_take_it_over_as_sampling_them_finds()
             surface.reference_point,
             surface.torque_length,
         ),
-        atol=1e-12,
     )
 
 

@@ -157,7 +157,7 @@ def test_algorithm_2_keeps_fingertips_apart(monkeypatch):
 
     with monkeypatch.context() as m:
         m.setattr(Spacing, "of", classmethod(lambda cls, s: None))
-        overlapping = next((s for s in range(16) if optimum(s)[1] < 0.016), None)
+        overlapping = next((s for s in range(32) if optimum(s)[1] < 0.016), None)
     assert overlapping is not None  # else the test shows nothing
     for seed in sorted({overlapping, 0, 1, 2}):
         opt, least = optimum(seed)

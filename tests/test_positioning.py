@@ -179,17 +179,22 @@ def test_clearance_bounds_the_distance_between_region_points(knight_surface):
     assert cdist(pa, pb).min() >= c.lower
 
 
-def test_clearance_of_many_regions_against_every_pair(knight_surface):
-    """Seven patches of the knight, some overlapping, some far apart: the pair, ``upper`` and
-    ``lower`` equal brute force over every pair of regions (cdist over all their vertices; the
-    nearest pair first in index order on a tie), with and without aim points, although most
-    pairs' searches stop early."""
-    from scipy.spatial.distance import cdist
+def test_clearance_and_cuts_of_many_regions_equal_searching_every_pair(knight_surface):
+    """Seven patches of the knight, some overlapping, some far apart: the clearance's pair,
+    ``upper`` and ``lower``, and the faces ``separated_regions`` keeps, equal exactly those of
+    searching every pair's vertices whole (tests/reference.py), with and without aim points,
+    although the searches stop at their caps; and two pairs exactly as near, the later one in
+    index order met first, give the first."""
+    import types
 
-    from icr.positioning import region_clearance
+    from reference import clearance_every_pair, separated_every_pair
+
+    from icr.positioning import region_clearance, separated_regions
 
     rng = np.random.default_rng(7)
     tri = knight_surface.mesh.triangles
+    tips = types.SimpleNamespace(kind="fingertip", finger_radius=0.004, mesh=knight_surface.mesh)
+    cut = 0
     for trial in range(6):
         centres = knight_surface.points[rng.choice(knight_surface.n_faces, 7, replace=False)]
         sizes = rng.uniform(0.003, 0.012, 7)
@@ -199,20 +204,36 @@ def test_clearance_of_many_regions_against_every_pair(knight_surface):
             regions.append(faces if faces.size else np.array([0]))
         aims = centres if trial % 2 else None
         got = region_clearance(knight_surface, regions, aims)
-        verts = [np.unique(tri[r].reshape(-1, 3), axis=0) for r in regions]
-        edge = [np.linalg.norm(tri[r] - np.roll(tri[r], 1, axis=1), axis=2).max() for r in regions]
-        mids = [v.mean(axis=0) for v in verts] if aims is None else list(aims)
-        best, lower = None, np.inf
-        for i in range(7):
-            for j in range(i + 1, 7):
-                d = cdist(verts[i], verts[j]).min()
-                best = (d, i, j) if best is None or d < best[0] else best
-                u = (mids[j] - mids[i]) / np.linalg.norm(mids[j] - mids[i])
-                gap = (verts[j] @ u).min() - (verts[i] @ u).max()
-                lower = min(lower, max(d - edge[i] - edge[j], gap, 0.0))
-        assert got.pair == best[1:]
-        assert got.upper == pytest.approx(best[0], abs=1e-15)
-        assert got.lower == pytest.approx(lower, abs=1e-15)
+        assert (got.pair, got.upper, got.lower) == clearance_every_pair(
+            knight_surface, regions, aims
+        )
+        seeds = [int(r[0]) for r in regions]
+        kept, removed = separated_regions(tips, regions, centres, seeds)
+        assert [set(k) for k in kept] == separated_every_pair(tips, regions, centres, seeds)
+        cut += removed
+    assert cut > 0  # some patches came within two radii and were cut
+    # a tie: regions 0-1 and 2-3 are exactly as far apart tip to tip (the same x, y shifted by
+    # 0.5); region 3's far second face widens its bounding sphere, so the pair (2, 3) is met
+    # first, and the sizes are ones (found by search) whose bounding spheres' gap for the pair
+    # (0, 1) rounds above the true distance
+    c, d, x0 = 0.0034056417361549235, 0.018700012716318982, -0.023386972770770745
+    h = 0.3 * c
+    one = [[x0, 0, 0], [x0 - c, h, 0], [x0 - c, -h, 0]]
+    two = [[x0 + d, 0, 0], [x0 + d + c, h, 0], [x0 + d + c, -h, 0]]
+    up = [[x, y + 0.5, z] for x, y, z in one + two]
+    far = [[x0 + d + 4 * c, 0.5, 0], [x0 + d + 5 * c, 0.5 + h, 0], [x0 + d + 5 * c, 0.5 - h, 0]]
+    # and two long faces far above, whose long edges bring the lower bound to 0 (so that the
+    # cap is the least distance found)
+    long = [[0, 0, 1], [0, 5 * d, 1], [1e-3, 0, 1]]
+    long += [[0, 2.5 * d, 1 + 2 * d], [0, 7.5 * d, 1 + 2 * d], [1e-3, 2.5 * d, 1 + 2 * d]]
+    verts = np.array(one + two + up + far + long, dtype=float)
+    tie = types.SimpleNamespace(
+        mesh=trimesh.Trimesh(verts, np.arange(len(verts)).reshape(-1, 3), process=False)
+    )
+    regions = [[0], [1], [2], [3, 4], [5], [6]]
+    got = region_clearance(tie, regions)
+    assert got.pair == (0, 1)
+    assert (got.pair, got.upper, got.lower) == clearance_every_pair(tie, regions)
 
 
 def test_fingertips_within_the_tolerance_keep_apart():
