@@ -88,9 +88,9 @@ class ContactSurface:
     sole_features : (n, 3) int or None
         Fingertip surfaces: the one object feature (``(kind, a, b)``, as in
         :func:`icr.fingertip_field.features_of`) that every sample of each face touched, a row
-        of -1 where they touched several (or none); the pieces :meth:`subdivided` splits from such a
-        face take it over (:func:`icr.fingertip_field.inherited_sets`). None: every piece is
-        sampled again.
+        of -1 where they touched several (or none); the pieces :meth:`subdivided` splits from
+        such a face take it over (:func:`icr.fingertip_field.inherited_sets`). None: every
+        piece is sampled again.
     units : str
         The unit of the file's coordinates (``mesh`` is in metres): ``"m"``, ``"cm"``, ...
     body : str or None
@@ -488,8 +488,8 @@ class ContactSurface:
         Every child is coplanar with its face and inherits its normal, so the wrenches of every
         point are unchanged (on a fingertip surface the object faces each new face touches are
         sampled again, on the whole new face, or taken over from a face whose samples all
-        touched one feature: :attr:`sole_features`), and the medial split keeps each face's centroid
-        as the centroid of its central child. The split faces' children are split again at
+        touched one feature: :attr:`sole_features`), and the medial split keeps each face's
+        centroid as the centroid of its central child. The split faces' children are split again at
         each level; a neighbour left with one split edge is bisected (green), with two or three
         it is split too, so faces share whole edges everywhere and regions grow from split to
         unsplit faces. Regions use it to follow the zones' boundaries inside faces.
