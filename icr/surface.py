@@ -542,59 +542,20 @@ class ContactSurface:
         def inherit(values):
             return None if values is None else np.asarray(values)[parent]
 
-        touched = wrenches = generators = cores = sole = None
-        children = np.flatnonzero(fresh)
-        if self.touched is not None and children.size == 0:  # nothing split: the same faces
+        touched = wrenches = generators = cores = None
+        sole = inherit(self.sole_features)
+        if self.touched is not None:  # each face's sets as its parent's (copies), then ...
             touched, wrenches = self.touched[parent], self.wrenches[parent]
             if self.contact_generators is not None:
                 generators = self.contact_generators.take(parent)
             if self.core_generators is not None:
                 cores = self.core_generators.take(parent)
-            if self.sole_features is not None:
-                sole = self.sole_features[parent]
-        elif self.touched is not None:  # what the new faces touch
+        children = np.flatnonzero(fresh)
+        if self.touched is not None and children.size:  # ... what the new faces touch
             from .fingertip_field import contact_sets, inherited_sets, sole_features
 
-            touched = self.touched[parent]  # a copy, widened only if a child touches more
-            wrenches = self.wrenches[parent].copy()
-            sole = None if self.sole_features is None else self.sole_features[parent]
-            generators = None
-            if self.contact_generators is not None:
-                generators = self.contact_generators.take(parent)
-            cores = None
-            if self.core_generators is not None:
-                cores = self.core_generators.take(parent)
-            # pieces of a face whose samples all touched one feature take it over; the others
-            # are sampled again
-            one = np.zeros(len(children), dtype=bool) if sole is None else sole[children, 0] >= 0
-            tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)]
-            for at, again in ((children[~one], True), (children[one], False)):
-                if at.size == 0:
-                    continue
-                if again:
-                    sets = contact_sets(
-                        self.base.mesh,
-                        mesh.vertices,
-                        mesh.faces[at],
-                        reference_point=self.reference_point,
-                        torque_length=self.torque_length,
-                    )
-                    extra = sets.touched.shape[1] - touched.shape[1]
-                    if extra > 0:
-                        touched = np.pad(touched, ((0, 0), (0, extra)), constant_values=-1)
-                    touched[at] = -1
-                    touched[at, : sets.touched.shape[1]] = sets.touched
-                    if sole is not None:
-                        sole[at] = sole_features(sets.features)
-                else:
-                    sets = inherited_sets(
-                        self.base.mesh,
-                        tri[at],
-                        sole[at][:, None, :],
-                        touched[at],
-                        self.reference_point,
-                        self.torque_length,
-                    )
+            def put(at, sets):
+                nonlocal generators, cores
                 if generators is not None:
                     generators = generators.replaced(at, sets.table)
                 if cores is not None:  # a split face's estimate is its whole sets
@@ -604,6 +565,41 @@ class ContactSurface:
                     sets.centroid_normals,
                     self.reference_point,
                     self.torque_length,
+                )
+
+            # pieces of a face whose samples all touched one feature take it over; the others
+            # are sampled again
+            one = np.zeros(len(children), dtype=bool) if sole is None else sole[children, 0] >= 0
+            again = children[~one]
+            if again.size:
+                sets = contact_sets(
+                    self.base.mesh,
+                    mesh.vertices,
+                    mesh.faces[again],
+                    reference_point=self.reference_point,
+                    torque_length=self.torque_length,
+                )
+                extra = sets.touched.shape[1] - touched.shape[1]
+                if extra > 0:  # widened only if a child touches more
+                    touched = np.pad(touched, ((0, 0), (0, extra)), constant_values=-1)
+                touched[again] = -1
+                touched[again, : sets.touched.shape[1]] = sets.touched
+                if sole is not None:
+                    sole[again] = sole_features(sets.features)
+                put(again, sets)
+            taken = children[one]
+            if taken.size:
+                tri = np.asarray(mesh.vertices)[np.asarray(mesh.faces)[taken]]
+                put(
+                    taken,
+                    inherited_sets(
+                        self.base.mesh,
+                        tri,
+                        sole[taken][:, None, :],
+                        touched[taken],
+                        self.reference_point,
+                        self.torque_length,
+                    ),
                 )
         fine = _analysed(
             self,

@@ -196,10 +196,7 @@ def _disc_radii(surface, seed: int, point, limit: float) -> np.ndarray:
             break
         worst = np.maximum(worst, worst[up])
         up = further
-    local = np.full(len(sub), np.inf)
-    local[order] = worst[order]
-    radius[sub] = local
-    radius[seed] = 0.0
+    radius[sub[order]] = worst[order]  # faces the seed does not reach stay inf (the seed: 0)
     return radius
 
 

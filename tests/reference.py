@@ -245,35 +245,3 @@ def clearance_every_pair(surface, regions, aims=None):
             gap = _gap_along(points[i], points[j], _direction(centres[i], centres[j]))
             lower = min(lower, max(d - edges[i] - edges[j], gap, 0.0))
     return (best[1], best[2]), best[0], lower
-
-
-def separated_every_pair(surface, regions, aims, seeds=()):
-    """:func:`icr.positioning.separated_regions` with every pair's nearest vertices searched
-    whole: the faces each region keeps, as sets."""
-    from scipy.spatial import cKDTree
-
-    from icr.positioning import _direction, _vertices_and_edges
-
-    r = float(surface.finger_radius)
-    out = [np.asarray(f, dtype=np.int64) for f in regions]
-    tri = np.asarray(surface.mesh.triangles)
-    keep = [np.ones(len(x), dtype=bool) for x in out]
-    points, edges = _vertices_and_edges(surface, out)
-    for i in range(len(out)):
-        for j in range(i + 1, len(out)):
-            near = float(cKDTree(points[j]).query(points[i])[0].min())
-            if near - edges[i] - edges[j] >= 2 * r:
-                continue
-            u = _direction(aims[i], aims[j])
-            m = 0.5 * (aims[i] + aims[j])
-            si, sj = (tri[out[i]] - m) @ u, (tri[out[j]] - m) @ u
-            if si.max() <= -r and sj.min() >= r:
-                continue
-            if float(np.linalg.norm(aims[j] - aims[i])) <= 2 * r:
-                continue
-            keep[i] &= si.max(axis=1) <= -r
-            keep[j] &= sj.min(axis=1) >= r
-    for k, x in enumerate(out):
-        if k < len(seeds):
-            keep[k] |= x == int(seeds[k])
-    return [set(int(f) for f in x[keep[k]]) for k, x in enumerate(out)]
