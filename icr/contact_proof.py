@@ -176,7 +176,11 @@ def proven_reach(
     with no touchable feature (not outside the body).
     ``target``: a triangle bounded below it is split into four and bounded again, piece by
     piece, ``levels`` times at most (:data:`SPLIT_LEVELS`); its bound is the least over its
-    pieces.
+    pieces. With ``0 < target < inf``, a triangle with a piece whose centroid's own contact
+    reaches less than ``target`` (:func:`_true_reach`) is not split further: that contact is one
+    of the triangle's, and a bound at or above a positive target is no larger than any of its
+    contacts' reach, so no split could prove it; its bound stays the least over its pieces so
+    far. A triangle is found below ``target`` exactly when splitting to the end finds it so.
 
     ``zone_normals`` is ``(z, 6)`` (one zone for every triangle) or ``(f, z, 6)``."""
     tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
@@ -194,6 +198,20 @@ def proven_reach(
     for _ in range(int(levels)):
         if owner.size == 0:
             break
+        # a triangle with a true contact below a positive target stays below it however
+        # split: a bound at or above it is positive, so no larger than any true contact's
+        # reach (an infinite target: every triangle split to the end, for its tightest bound)
+        short = np.zeros(len(owner), dtype=bool)
+        if 0 < target < np.inf:
+            true = _true_reach(
+                object_mesh, pieces, a[owner] if per else a, reference_point, torque_length
+            )
+            short = true < target * (1 - _SHORT_MARGIN)
+        if short.any():
+            going = ~np.isin(owner, owner[short])
+            owner, pieces = owner[going], pieces[going]
+            if owner.size == 0:
+                break
         mid = (pieces + pieces[:, [1, 2, 0]]) / 2  # midpoints of sides 01, 12, 20
         pieces = np.concatenate(
             [
@@ -217,6 +235,33 @@ def proven_reach(
     # a piece takes its own distance bounds, so it may keep a feature its whole excluded: both
     # bounds hold, and the larger is kept
     return np.maximum(reach, whole)
+
+
+_SHORT_MARGIN = 1e-9
+"""Relative margin below the target of a true contact's reach before a triangle stops being
+split: rounding of the exact contact (1e-15 of the unit wrenches) never stops one whose splits
+could reach the target."""
+
+
+def _true_reach(object_mesh, triangles, zone_normals, reference_point, torque_length):
+    """The least ``a . w`` over the zone's normals of one true contact of each triangle: the
+    fingertip centred on its centroid, touching the centroid's nearest object point, pushing
+    from the centre to it (``(f,) float``; ``inf`` where the centroid lies on the object, which
+    gives no direction). It is at least the triangle's least reach, so a bound never exceeds
+    it."""
+    from .wrench import contact_wrenches
+
+    centre = triangles.mean(axis=1)
+    _, near = closest_points(object_mesh, centre)
+    gap = near - centre
+    length = np.linalg.norm(gap, axis=1)
+    normals = gap / np.maximum(length, 1e-300)[:, None]
+    w = contact_wrenches(near, normals, reference_point, torque_length)
+    if zone_normals.ndim == 3:
+        reach = np.einsum("pd,pzd->pz", w, zone_normals).min(axis=1)
+    else:
+        reach = (w @ zone_normals.T).min(axis=1)
+    return np.where(length > 0, reach, np.inf)
 
 
 CHUNK = 4096

@@ -205,6 +205,54 @@ def test_polygon_helpers_against_brute_force():
             assert low[i] >= q.min() - 0.05 * (1 + abs(q).max())
 
 
+def test_splitting_stops_where_a_true_contact_falls_short(knight_tips, monkeypatch):
+    """Aimed at a target, :func:`proven_reach` stops splitting a triangle once one of its
+    pieces' centroid contacts reaches less (no split could prove it): the same triangles reach
+    the target as when every one is split to the end (its shortcut disabled), with the same
+    bounds bit for bit, in fewer pieces bounded; each triangle stopped does have a true contact
+    short of the target, and its bound still holds at 200 points of it."""
+    import icr.contact_proof as proof
+
+    obj = knight_tips.base.mesh
+    rng = np.random.default_rng(5)
+    faces = rng.choice(np.flatnonzero(knight_tips.valid), size=300, replace=False)
+    tri = np.asarray(knight_tips.mesh.vertices)[np.asarray(knight_tips.mesh.faces)][faces]
+    w0 = knight_tips.wrenches[faces]
+    a = w0[:, None] / np.linalg.norm(w0, axis=1)[:, None, None] + 0.2 * rng.normal(size=(300, 3, 6))
+    a /= np.linalg.norm(a, axis=2, keepdims=True)
+    c, lam = knight_tips.reference_point, knight_tips.torque_length
+    whole = proven_reach(obj, tri, a, c, lam)
+    target = float(np.median(whole[whole > 0]))  # half the faces below it, bounded whole
+    bounded = []
+    counted = proof._bound
+
+    def counting(mesh, pieces, *args):
+        bounded.append(len(pieces))
+        return counted(mesh, pieces, *args)
+
+    monkeypatch.setattr(proof, "_bound", counting)
+    quick = proven_reach(obj, tri, a, c, lam, target=target)
+    n_quick = sum(bounded)
+    bounded.clear()
+    with monkeypatch.context() as m:
+        m.setattr(proof, "_true_reach", lambda mesh, pieces, *args: np.full(len(pieces), np.inf))
+        full = proven_reach(obj, tri, a, c, lam, target=target)
+    n_full = sum(bounded)
+    ok = full >= target
+    assert np.array_equal(quick >= target, ok)
+    assert ((whole < target) & ok).any()  # some proven only by splitting (3 of 150 here) ...
+    assert n_quick < 0.2 * n_full  # ... the rest stopped early (612 pieces bounded, not 11,100)
+    assert np.array_equal(quick[ok], full[ok])
+    x, near, _ = _dense(obj, tri, rng, 200)
+    n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
+    w = icr.contact_wrenches(x, n, c, lam).reshape(len(tri), -1, 6)
+    true = np.einsum("fmd,fzd->fmz", w, a).min(axis=(1, 2))
+    stopped = quick < full  # a looser bound: stopped before the last split
+    assert stopped.any() and np.all(true[stopped] < target)
+    positive = true > 0
+    assert np.all(quick[positive] <= true[positive] + 1e-12)
+
+
 @pytest.fixture(scope="module")
 def knight_certified():
     """The knight's regions for 4.4 mm fingertips (quality objective), as a certificate."""
