@@ -128,9 +128,12 @@ def regions_by_components(surface, seeds, zone_normals, min_quality, membership=
     for seed, normals in zip(seeds, zone_normals, strict=True):
         if membership == "centroid":
             reach = (surface.wrenches @ np.asarray(normals).T).min(axis=1)
-        else:
-            reach = np.array(
-                [(surface.generators([f])[0] @ np.asarray(normals).T).min() for f in everything]
+        else:  # every face's generators padded to the widest (not gathered), by chunks
+            reach = np.concatenate(
+                [
+                    (surface.generators(chunk) @ np.asarray(normals).T).min(axis=(1, 2))
+                    for chunk in np.array_split(everything, -(-len(everything) // 2048))
+                ]
             )
         member = surface.valid & (reach >= min_quality)
         member[seed] = True
