@@ -311,6 +311,8 @@ def test_fingertips_within_the_tolerance_never_touch_each_other(knight_fingertip
     """The stated tolerance keeps fingertips apart, checked by brute force: centres at the
     corners and random points of each region's faces that lie within the tolerance of its
     aim point stay at least a fingertip's diameter from every other region's."""
+    from scipy.spatial.distance import cdist
+
     p = knight_fingertip_run
     s, r = p.surface, p.surface.finger_radius
     t = p.result.tolerance["min_m"]
@@ -323,10 +325,8 @@ def test_fingertips_within_the_tolerance_never_touch_each_other(knight_fingertip
         pts = np.einsum("sk,fkd->fsd", bary, tri[np.asarray(region)]).reshape(-1, 3)
         near.append(pts[np.linalg.norm(pts - aim, axis=1) <= t])
     assert all(len(x) for x in near)
-    least = min(
-        float(np.linalg.norm(a[:, None] - b[None], axis=2).min())
-        for i, a in enumerate(near)
-        for b in near[i + 1 :]
+    least = min(  # every pair (scipy's brute force, without numpy's (a, b, 3) temporaries)
+        float(cdist(a, b).min()) for i, a in enumerate(near) for b in near[i + 1 :]
     )
     assert least >= 2 * r, (least, 2 * r)
 
