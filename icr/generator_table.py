@@ -49,6 +49,10 @@ class Rows:
             self._tail = np.concatenate(self.blocks[1:])
         if self.first == 0:
             return self._tail[idx]
+        if idx.size == 0 or idx.max() < self.first:
+            return head[idx]
+        if idx.min() >= self.first:  # most reads: faces split after the first block
+            return self._tail[idx - self.first]
         out = head[np.minimum(idx, self.first - 1)]
         later = np.nonzero(idx >= self.first)
         out[later] = self._tail[idx[later] - self.first]

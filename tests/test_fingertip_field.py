@@ -337,7 +337,8 @@ def test_unpadded_generator_rows_are_each_faces_own():
 def test_generator_table_blocks_read_as_one_concatenated_table():
     """Replacing faces adds a block instead of copying the rows; every read (padded, gathered,
     one face) must give what a table over the concatenated rows gives, through chains of
-    replacements and takes (the reference indexes one ``np.concatenate`` of the blocks)."""
+    replacements and takes (the reference indexes one ``np.concatenate`` of the blocks), for
+    faces whose rows lie in the first block, in later ones, in both, and for no faces."""
     from icr.generator_table import GeneratorTable
 
     rng = np.random.default_rng(5)
@@ -355,13 +356,20 @@ def test_generator_table_blocks_read_as_one_concatenated_table():
     assert len(table.blocks) == 5
     flat = np.concatenate(table.blocks)
     faces = rng.permutation(len(table))[:30]
-    c = table.count[faces]
-    idx = table.start[faces][:, None] + np.minimum(np.arange(c.max()), c[:, None] - 1)
-    np.testing.assert_array_equal(table.padded(faces), flat[idx])
-    rows, begin = table.gathered(faces)
-    expected = np.concatenate([flat[s : s + n] for s, n in zip(table.start[faces], c, strict=True)])
-    np.testing.assert_array_equal(rows, expected)
-    np.testing.assert_array_equal(begin, np.concatenate([[0], np.cumsum(c)[:-1]]))
+    first = len(table.blocks[0])
+    head = np.flatnonzero(table.start + table.count <= first)  # rows of the first block only
+    tail = np.flatnonzero(table.start >= first)  # of later blocks only
+    assert head.size and tail.size and (table.start[faces] < first).any()
+    assert (table.start[faces] >= first).any()  # faces: rows in both
+    for some in (faces, head, tail, head[:0]):
+        c = table.count[some]
+        width = np.arange(c.max() if c.size else 0)
+        idx = table.start[some][:, None] + np.minimum(width, c[:, None] - 1)
+        np.testing.assert_array_equal(table.padded(some), flat[idx])
+        rows, begin = table.gathered(some)
+        expected = [flat[s : s + n] for s, n in zip(table.start[some], c, strict=True)]
+        np.testing.assert_array_equal(rows, np.concatenate([np.zeros((0, 6)), *expected]))
+        np.testing.assert_array_equal(begin, np.concatenate([[0], np.cumsum(c)[:-1]])[: len(c)])
     for f in faces[:5]:
         np.testing.assert_array_equal(
             table.face(f), flat[table.start[f] : table.start[f] + table.count[f]]
