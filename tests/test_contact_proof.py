@@ -30,6 +30,26 @@ def _dense(obj, tri, rng, m):
     return x, near, features_of(obj, near, faces).reshape(len(tri), m, 3)
 
 
+def _faces_in_random_zones(tips, rng, n):
+    """``n`` random valid faces of a fingertip surface, each with three unit zone normals
+    about its centroid's wrench: ``(object mesh, triangles, normals (n, 3, 6), c, lambda)``."""
+    faces = rng.choice(np.flatnonzero(tips.valid), size=n, replace=False)
+    tri = np.asarray(tips.mesh.vertices)[np.asarray(tips.mesh.faces)][faces]
+    w0 = tips.wrenches[faces]
+    a = w0[:, None] / np.linalg.norm(w0, axis=1)[:, None, None] + 0.2 * rng.normal(size=(n, 3, 6))
+    a /= np.linalg.norm(a, axis=2, keepdims=True)
+    return tips.base.mesh, tri, a, tips.reference_point, tips.torque_length
+
+
+def _dense_reach(obj, tri, a, c, lam, rng, m=200):
+    """The least reach along each triangle's normals of the exact contact wrenches of
+    fingertips centred at ``m`` points of it (corners included)."""
+    x, near, _ = _dense(obj, tri, rng, m)
+    n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
+    w = icr.contact_wrenches(x, n, c, lam).reshape(len(tri), -1, 6)
+    return np.einsum("fmd,fzd->fmz", w, a).min(axis=(1, 2))
+
+
 @pytest.fixture(scope="module")
 def knight_tips():
     with warnings.catch_warnings():
@@ -107,20 +127,11 @@ def test_proven_reach_bounds_every_true_contact(knight_tips):
     """The proven least reach of each face along three unit zone normals about its centroid's
     wrench is never above the reach of the exact contact wrench at 200 points of it (corners
     included), whole or split into 64 pieces (tighter on many faces)."""
-    obj = knight_tips.base.mesh
     rng = np.random.default_rng(3)
-    faces = rng.choice(np.flatnonzero(knight_tips.valid), size=400, replace=False)
-    tri = np.asarray(knight_tips.mesh.vertices)[np.asarray(knight_tips.mesh.faces)][faces]
-    w0 = knight_tips.wrenches[faces]
-    a = w0[:, None] / np.linalg.norm(w0, axis=1)[:, None, None] + 0.2 * rng.normal(size=(400, 3, 6))
-    a /= np.linalg.norm(a, axis=2, keepdims=True)
-    c, lam = knight_tips.reference_point, knight_tips.torque_length
+    obj, tri, a, c, lam = _faces_in_random_zones(knight_tips, rng, 400)
     bound = proven_reach(obj, tri, a, c, lam)
     split = proven_reach(obj, tri, a, c, lam, target=np.inf)  # each face in 64 pieces
-    x, near, _ = _dense(obj, tri, rng, 200)
-    n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
-    w = icr.contact_wrenches(x, n, c, lam).reshape(len(tri), -1, 6)
-    true = np.einsum("fmd,fzd->fmz", w, a).min(axis=(1, 2))
+    true = _dense_reach(obj, tri, a, c, lam, rng)
     # generators bound normalised wrenches through combinations whose weights sum to >= 1,
     # which only lengthens a positive reach: compare where it is positive (rounding 1e-12)
     positive = true > 0
@@ -213,14 +224,8 @@ def test_splitting_stops_where_a_true_contact_falls_short(knight_tips, monkeypat
     short of the target, and its bound still holds at 200 points of it."""
     import icr.contact_proof as proof
 
-    obj = knight_tips.base.mesh
     rng = np.random.default_rng(5)
-    faces = rng.choice(np.flatnonzero(knight_tips.valid), size=300, replace=False)
-    tri = np.asarray(knight_tips.mesh.vertices)[np.asarray(knight_tips.mesh.faces)][faces]
-    w0 = knight_tips.wrenches[faces]
-    a = w0[:, None] / np.linalg.norm(w0, axis=1)[:, None, None] + 0.2 * rng.normal(size=(300, 3, 6))
-    a /= np.linalg.norm(a, axis=2, keepdims=True)
-    c, lam = knight_tips.reference_point, knight_tips.torque_length
+    obj, tri, a, c, lam = _faces_in_random_zones(knight_tips, rng, 300)
     whole = proven_reach(obj, tri, a, c, lam)
     target = float(np.median(whole[whole > 0]))  # half the faces below it, bounded whole
     bounded = []
@@ -243,10 +248,7 @@ def test_splitting_stops_where_a_true_contact_falls_short(knight_tips, monkeypat
     assert ((whole < target) & ok).any()  # some proven only by splitting (3 of 150 here) ...
     assert n_quick < 0.2 * n_full  # ... the rest stopped early (612 pieces bounded, not 11,100)
     assert np.array_equal(quick[ok], full[ok])
-    x, near, _ = _dense(obj, tri, rng, 200)
-    n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
-    w = icr.contact_wrenches(x, n, c, lam).reshape(len(tri), -1, 6)
-    true = np.einsum("fmd,fzd->fmz", w, a).min(axis=(1, 2))
+    true = _dense_reach(obj, tri, a, c, lam, rng)
     stopped = quick < full  # a looser bound: stopped before the last split
     assert stopped.any() and np.all(true[stopped] < target)
     positive = true > 0
