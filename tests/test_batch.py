@@ -228,11 +228,13 @@ def test_an_object_past_the_timeout_is_a_row_and_runs_again_with_more_time(tmp_p
 def test_killed_driver_resumes_to_the_same_table(tmp_path, local_ray):
     """``kill -9`` on a running ``icr batch`` (its local Ray goes with it) once an object is
     done, then the same command again: only the unfinished object is computed, and the table
-    is that of an uninterrupted run (here one in this process, on the module's Ray)."""
+    is that of an uninterrupted run (here one in this process, on the module's Ray). The
+    object done first is one that fails at once (not a mesh), so that the box computes only
+    twice, not four times (each run of it is a whole analysis and validation)."""
     folder = tmp_path / "set"
     folder.mkdir()
-    for k, size in enumerate([(0.05, 0.06, 0.08), (0.04, 0.05, 0.12)]):
-        trimesh.creation.box(size).export(folder / f"box{k}.obj")
+    (folder / "a_broken.obj").write_text("this is not a mesh\n")
+    trimesh.creation.box((0.05, 0.06, 0.08)).export(folder / "box.obj")
     out = tmp_path / "out"
     args = [
         sys.executable, "-m", "icr.cli", "batch", str(folder), "--out", str(out),
@@ -241,7 +243,7 @@ def test_killed_driver_resumes_to_the_same_table(tmp_path, local_ray):
     ]  # fmt: skip
     proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while not (out / "objects" / "box0" / "row.json").exists():  # one object done
+    while not (out / "objects" / "a_broken" / "row.json").exists():  # one object done
         assert time.monotonic() < deadline and proc.poll() is None, proc.communicate()
         time.sleep(0.1)
     os.kill(proc.pid, signal.SIGKILL)
@@ -253,4 +255,4 @@ def test_killed_driver_resumes_to_the_same_table(tmp_path, local_ray):
     uninterrupted = run_batch(folder, tmp_path / "whole", FAST, workers=1)
     assert uninterrupted.computed == 2
     assert _table(out / "summary.csv") == _table(tmp_path / "whole" / "summary.csv")
-    assert [r["status"] for r in read_summary(out / "summary.csv")] == ["ok", "ok"]
+    assert [r["status"] for r in read_summary(out / "summary.csv")] == ["error", "ok"]
