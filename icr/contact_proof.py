@@ -176,11 +176,13 @@ def proven_reach(
     with no touchable feature (not outside the body).
     ``target``: a triangle bounded below it is split into four and bounded again, piece by
     piece, ``levels`` times at most (:data:`SPLIT_LEVELS`); its bound is the least over its
-    pieces. With ``0 < target < inf``, a triangle with a piece whose centroid's own contact
-    reaches less than ``target`` (:func:`_true_reach`) is not split further: that contact is one
-    of the triangle's, and a bound at or above a positive target is no larger than any of its
+    pieces. With ``0 < target < inf``, a triangle with a piece whose centroid, outside the
+    body, has its own contact reach less than ``target`` (by more than rounding:
+    :func:`_true_reach`, :data:`_SHORT_FLOOR`) is not split further: that contact is one of the
+    triangle's, and a bound at or above a positive target is no larger than any of its
     contacts' reach, so no split could prove it; its bound stays the least over its pieces so
-    far. A triangle is found below ``target`` exactly when splitting to the end finds it so.
+    far (looser than splitting to the end might give). A triangle is found below ``target``
+    exactly when splitting to the end finds it so.
 
     ``zone_normals`` is ``(z, 6)`` (one zone for every triangle) or ``(f, z, 6)``."""
     tri = np.asarray(triangles, dtype=float).reshape(-1, 3, 3)
@@ -206,7 +208,9 @@ def proven_reach(
             true = _true_reach(
                 object_mesh, pieces, a[owner] if per else a, reference_point, torque_length
             )
-            short = true < target * (1 - _SHORT_MARGIN)
+            short = true < target - max(_SHORT_MARGIN * target, _SHORT_FLOOR)
+            if short.any():  # only a centre outside the body gives a contact the proof bounds
+                short[short] = _outside(object_mesh, pieces[short].mean(axis=1))
         if short.any():
             going = ~np.isin(owner, owner[short])
             owner, pieces = owner[going], pieces[going]
@@ -238,17 +242,20 @@ def proven_reach(
 
 
 _SHORT_MARGIN = 1e-9
-"""Relative margin below the target of a true contact's reach before a triangle stops being
-split: rounding of the exact contact (1e-15 of the unit wrenches) never stops one whose splits
-could reach the target."""
+_SHORT_FLOOR = 1e-12
+"""How far below the target a true contact's reach must fall before its triangle stops being
+split: ``1e-9`` of the target, and at least ``1e-12`` (the unit wrenches' rounding is about
+``1e-16`` of the coordinates over the distance to the object: ``2e-13`` for a 1 m object and
+1 mm fingertips), so rounding never stops one whose splits could reach the target."""
 
 
 def _true_reach(object_mesh, triangles, zone_normals, reference_point, torque_length):
     """The least ``a . w`` over the zone's normals of one true contact of each triangle: the
     fingertip centred on its centroid, touching the centroid's nearest object point, pushing
-    from the centre to it (``(f,) float``; ``inf`` where the centroid lies on the object, which
-    gives no direction). It is at least the triangle's least reach, so a bound never exceeds
-    it."""
+    from the centre to it (``(f,) float``; ``inf`` where the centroid lies within
+    :func:`icr.fingertip_field.polygon_slack` of the object, whose direction rounding decides).
+    For a centroid outside the body it is at least the triangle's least reach, so a bound
+    never exceeds it (:func:`_outside` tells which are)."""
     from .wrench import contact_wrenches
 
     centre = triangles.mean(axis=1)
@@ -261,7 +268,20 @@ def _true_reach(object_mesh, triangles, zone_normals, reference_point, torque_le
         reach = np.einsum("pd,pzd->pz", w, zone_normals).min(axis=1)
     else:
         reach = (w @ zone_normals.T).min(axis=1)
-    return np.where(length > 0, reach, np.inf)
+    return np.where(length > polygon_slack(object_mesh), reach, np.inf)
+
+
+def _outside(object_mesh, points) -> np.ndarray:
+    """Whether each point lies outside the body: on a closed body where libigl's fast winding
+    number is below one half (inside, the nearest point's direction pushes outward, which is
+    no contact); on a mesh that is no closed body, everywhere (a fingertip may touch a face
+    from behind, as :func:`touchable_features` allows)."""
+    import igl
+
+    geo = _per_mesh(object_mesh, _Geometry)
+    if not geo.closed:
+        return np.ones(len(points), dtype=bool)
+    return igl.fast_winding_number(geo.vertices, geo.faces, np.asarray(points, dtype=float)) < 0.5
 
 
 CHUNK = 4096

@@ -98,10 +98,16 @@ class AuditReport:
 
     @property
     def holds(self) -> bool:
-        floor = self.min_quality * (1 - RELATIVE) - 1e-12
+        floor = accepted_floor(self.min_quality)
         zones = self.zone_lowest is None or self.zone_lowest >= floor
         proof = self.proven_lowest is None or self.proven_lowest >= floor
         return self.lowest >= floor and zones and proof
+
+
+def accepted_floor(min_quality: float) -> float:
+    """The least reach or quality the audit accepts for a claimed ``Q_r``: ``Q_r`` less the
+    rounding of rebuilt qualities (:data:`RELATIVE`, and ``1e-12``)."""
+    return float(min_quality) * (1 - RELATIVE) - 1e-12
 
 
 def _quality(wrenches) -> float:
@@ -394,8 +400,10 @@ def prove_zones(result, surface) -> tuple[float, int]:
         if surface.kind == "fingertip":
             from .contact_proof import proven_reach
 
+            # split where below what the audit accepts: a face whose own contact falls below
+            # that stops there (no split could prove it), whatever its bound would become
             reach = proven_reach(
-                surface.base.mesh, tri[faces], a, c, lam, target=float(result.min_quality)
+                surface.base.mesh, tri[faces], a, c, lam, target=accepted_floor(result.min_quality)
             )
         else:
             n_f = np.repeat(surface.normals[faces], 3, axis=0)

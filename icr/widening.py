@@ -911,7 +911,8 @@ def proven(cert: Certified, *, levels: int | None = None) -> tuple[Certified, di
     aim points then measured again, as :func:`kept_apart` does). Returns the regions and what
     the proof found: ``{"faces", "faces_removed", "least_bound_over_q_r", "seconds"}`` (the
     least bound among all faces, removed ones included; each face bounded whole, then split
-    where below ``Q_r``, ``levels`` times: :data:`icr.contact_proof.SPLIT_LEVELS` by default).
+    where below ``Q_r``, ``levels`` times: :data:`icr.contact_proof.SPLIT_LEVELS` by default,
+    or until a piece's own contact falls below ``Q_r``, when no split could prove it).
 
     Raises
     ------

@@ -65,13 +65,14 @@ def plot_displacements(report: ValidationReport, path):
 
 def plot_held_grasp(surface, report: ValidationReport, path):
     """The object with the fingers of the first ICR grasp held in every direction (``surface``:
-    the result's analysed surface; the object drawn is the mesh it was built from)."""
+    the result's analysed surface; the object drawn is the one the physics holds, its
+    :attr:`icr.ContactSurface.physical`)."""
     held = [o for o in report.outcomes if o.grasp.kind == "icr" and o.held]
     outcome = held[0] if held else next((o for o in report.outcomes if o.placed), None)
     fig = plt.figure(figsize=(11, 5.5))
     # the object the fingers touch, as the physics holds it: not a surface of fingertip
     # centres, which the spheres' centres lie on (and which has 5 to 20 times its faces)
-    tris = (surface.base if surface.base is not None else surface).mesh.triangles
+    tris = surface.physical.mesh.triangles
     r = report.config.finger_radius
     ball = trimesh.creation.icosphere(subdivisions=2, radius=r)
     lo, hi = surface.mesh.bounds

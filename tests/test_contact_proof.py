@@ -216,18 +216,33 @@ def test_polygon_helpers_against_brute_force():
             assert low[i] >= q.min() - 0.05 * (1 + abs(q).max())
 
 
+def _piece_centroids(levels=3):
+    """Barycentric centroids of a triangle and of its pieces split by midpoints as
+    :func:`proven_reach` splits them, ``levels`` levels deep (1 + 4 + 16 for three)."""
+    level, out = [np.eye(3)], []
+    for _ in range(levels):
+        out += [t.mean(axis=0) for t in level]
+        split = []
+        for t in level:
+            m01, m12, m20 = (t[0] + t[1]) / 2, (t[1] + t[2]) / 2, (t[2] + t[0]) / 2
+            split += [np.array(x) for x in ([t[0], m01, m20], [m01, t[1], m12], [m20, m12, t[2]])]
+            split.append(np.array([m01, m12, m20]))
+        level = split
+    return np.array(out)
+
+
 def test_splitting_stops_where_a_true_contact_falls_short(knight_tips, monkeypatch):
     """Aimed at a target, :func:`proven_reach` stops splitting a triangle once one of its
     pieces' centroid contacts reaches less (no split could prove it): the same triangles reach
     the target as when every one is split to the end (its shortcut disabled), with the same
-    bounds bit for bit, in fewer pieces bounded; each triangle stopped does have a true contact
-    short of the target, and its bound still holds at 200 points of it."""
+    bounds bit for bit, in fewer pieces bounded; each triangle stopped has a true contact short
+    of the target at a piece's centroid (found here with libigl's nearest points directly), and
+    its bound still holds at 200 points of it. With one zone per face and with one zone for
+    all (a region's, as the pipeline and the audit ask)."""
     import icr.contact_proof as proof
 
     rng = np.random.default_rng(5)
     obj, tri, a, c, lam = _faces_in_random_zones(knight_tips, rng, 300)
-    whole = proven_reach(obj, tri, a, c, lam)
-    target = float(np.median(whole[whole > 0]))  # half the faces below it, bounded whole
     bounded = []
     counted = proof._bound
 
@@ -236,23 +251,39 @@ def test_splitting_stops_where_a_true_contact_falls_short(knight_tips, monkeypat
         return counted(mesh, pieces, *args)
 
     monkeypatch.setattr(proof, "_bound", counting)
-    quick = proven_reach(obj, tri, a, c, lam, target=target)
-    n_quick = sum(bounded)
-    bounded.clear()
-    with monkeypatch.context() as m:
-        m.setattr(proof, "_true_reach", lambda mesh, pieces, *args: np.full(len(pieces), np.inf))
-        full = proven_reach(obj, tri, a, c, lam, target=target)
-    n_full = sum(bounded)
-    ok = full >= target
-    assert np.array_equal(quick >= target, ok)
-    assert ((whole < target) & ok).any()  # some proven only by splitting (3 of 150 here) ...
-    assert n_quick < 0.2 * n_full  # ... the rest stopped early (612 pieces bounded, not 11,100)
-    assert np.array_equal(quick[ok], full[ok])
-    true = _dense_reach(obj, tri, a, c, lam, rng)
-    stopped = quick < full  # a looser bound: stopped before the last split
-    assert stopped.any() and np.all(true[stopped] < target)
-    positive = true > 0
-    assert np.all(quick[positive] <= true[positive] + 1e-12)
+
+    def never_short(mesh, pieces, *args):
+        return np.full(len(pieces), np.inf)
+
+    rescued = 0
+    for zones in (a, a[0]):
+        each = zones if zones.ndim == 3 else np.broadcast_to(zones, a.shape)  # per triangle
+        whole = proven_reach(obj, tri, zones, c, lam)
+        target = float(np.median(whole[whole > 0]))  # half those reaching 0 below it, whole
+        bounded.clear()
+        quick = proven_reach(obj, tri, zones, c, lam, target=target)
+        n_quick = sum(bounded)
+        bounded.clear()
+        with monkeypatch.context() as m:
+            m.setattr(proof, "_true_reach", never_short)
+            full = proven_reach(obj, tri, zones, c, lam, target=target)
+        n_full = sum(bounded)
+        ok = full >= target
+        assert np.array_equal(quick >= target, ok)
+        assert np.array_equal(quick[ok], full[ok])
+        rescued += int(((whole < target) & ok).sum())
+        assert n_quick < 0.2 * n_full  # most stop early: 612 and 348 pieces, not 11,100 and 20,240
+        stopped = np.flatnonzero(quick < full)  # a looser bound: stopped before the last split
+        assert stopped.size
+        x = np.einsum("pk,fkd->fpd", _piece_centroids(), tri[stopped]).reshape(-1, 3)
+        _, near = closest_points(obj, x)
+        n = (near - x) / np.linalg.norm(near - x, axis=1, keepdims=True)
+        w = icr.contact_wrenches(near, n, c, lam).reshape(len(stopped), -1, 6)
+        assert np.all(np.einsum("fpd,fzd->fpz", w, each[stopped]).min(axis=(1, 2)) < target)
+        true = _dense_reach(obj, tri, each, c, lam, rng)
+        positive = true > 0
+        assert np.all(quick[positive] <= true[positive] + 1e-12)
+    assert rescued  # some proven only by splitting (3 with one zone per face): both paths taken
 
 
 @pytest.fixture(scope="module")

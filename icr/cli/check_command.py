@@ -27,7 +27,7 @@ def add_parser(sub):
 
 
 def run(args) -> int:
-    from ..result_audit import audit
+    from ..result_audit import accepted_floor, audit
 
     t0 = time.perf_counter()
     report = audit(args.result, samples=args.samples, seed=args.seed, mesh=args.mesh)
@@ -70,7 +70,8 @@ def run(args) -> int:
             if report.finger_radius_m > 0
             else "their corners (point contacts: a face's wrenches are linear across it)"
         )
-        verdict = "at least" if report.proven_lowest >= report.min_quality * (1 - 1e-6) else "BELOW"
+        floor = accepted_floor(report.min_quality)
+        verdict = "at least" if report.proven_lowest >= floor else "BELOW"
         print(
             f"proof       every contact of the {report.proven_faces} region faces reaches "
             f"{report.proven_lowest:.6g} along its zone's normals, {verdict} Q_r = "
