@@ -71,7 +71,7 @@ def plot_held_grasp(surface, report: ValidationReport, path):
     outcome = held[0] if held else next((o for o in report.outcomes if o.placed), None)
     fig = plt.figure(figsize=(11, 5.5))
     # the object the fingers touch, as the physics holds it: not a surface of fingertip
-    # centres, which the spheres' centres lie on (and which has 5 to 20 times its faces)
+    # centres, which the spheres' centres lie on (the knight's: 89,256 faces to its 4,750)
     tris = surface.physical.mesh.triangles
     r = report.config.finger_radius
     ball = trimesh.creation.icosphere(subdivisions=2, radius=r)
