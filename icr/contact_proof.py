@@ -285,24 +285,30 @@ def _outside(object_mesh, points) -> np.ndarray:
 
 
 CHUNK = 4096
-"""Triangles bounded at once: the candidates of a chunk take about 100 MB; chunks run on
-every core (numpy releases the interpreter in its array loops)."""
+"""Triangles bounded at once, at most: the candidates of a chunk take about 100 MB; chunks run
+on every core (numpy releases the interpreter in its array loops)."""
+
+MIN_CHUNK = 512
+"""Triangles bounded at once, at least, where fewer than :data:`CHUNK` per core would leave a
+core idle (a region of the YCB mug's quick result has about 2,700 faces: one chunk, one core)."""
 
 
 def _bound(object_mesh, tri, a, reference_point, torque_length) -> np.ndarray:
     """:func:`proven_reach` of whole triangles, by chunks on every core."""
-    if len(tri) <= CHUNK:
+    cores = os.cpu_count() or 1
+    size = min(CHUNK, max(MIN_CHUNK, -(-len(tri) // cores)))  # every core busy, if enough
+    if len(tri) <= size:
         return _bound_chunk(object_mesh, tri, a, reference_point, torque_length)
     from concurrent.futures import ThreadPoolExecutor
 
     _per_mesh(object_mesh, _Geometry)  # built once, before the threads ask
-    starts = range(0, len(tri), CHUNK)
+    starts = range(0, len(tri), size)
 
     def run(lo):
-        part = a[lo : lo + CHUNK] if a.ndim == 3 else a
-        return _bound_chunk(object_mesh, tri[lo : lo + CHUNK], part, reference_point, torque_length)
+        part = a[lo : lo + size] if a.ndim == 3 else a
+        return _bound_chunk(object_mesh, tri[lo : lo + size], part, reference_point, torque_length)
 
-    with ThreadPoolExecutor(max_workers=max(1, min(os.cpu_count() or 1, len(starts)))) as pool:
+    with ThreadPoolExecutor(max_workers=max(1, min(cores, len(starts)))) as pool:
         return np.concatenate(list(pool.map(run, starts)))
 
 
