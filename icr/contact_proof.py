@@ -59,6 +59,7 @@ from .fingertip_field import (
     _per_mesh,
     closest_points,
     face_prism_planes,
+    fingertip_contacts,
     polygon_slack,
     vertex_cone_planes,
 )
@@ -203,7 +204,6 @@ def proven_reach(
         # a triangle with a true contact below a positive target stays below it however
         # split: a bound at or above it is positive, so no larger than any true contact's
         # reach (an infinite target: every triangle split to the end, for its tightest bound)
-        short = np.zeros(len(owner), dtype=bool)
         if 0 < target < np.inf:
             true = _true_reach(
                 object_mesh, pieces, a[owner] if per else a, reference_point, torque_length
@@ -211,11 +211,10 @@ def proven_reach(
             short = true < target - max(_SHORT_MARGIN * target, _SHORT_FLOOR)
             if short.any():  # only a centre outside the body gives a contact the proof bounds
                 short[short] = _outside(object_mesh, pieces[short].mean(axis=1))
-        if short.any():
-            going = ~np.isin(owner, owner[short])
-            owner, pieces = owner[going], pieces[going]
-            if owner.size == 0:
-                break
+                going = ~np.isin(owner, owner[short])
+                owner, pieces = owner[going], pieces[going]
+                if owner.size == 0:
+                    break
         mid = (pieces + pieces[:, [1, 2, 0]]) / 2  # midpoints of sides 01, 12, 20
         pieces = np.concatenate(
             [
@@ -258,11 +257,7 @@ def _true_reach(object_mesh, triangles, zone_normals, reference_point, torque_le
     never exceeds it (:func:`_outside` tells which are)."""
     from .wrench import contact_wrenches
 
-    centre = triangles.mean(axis=1)
-    _, near = closest_points(object_mesh, centre)
-    gap = near - centre
-    length = np.linalg.norm(gap, axis=1)
-    normals = gap / np.maximum(length, 1e-300)[:, None]
+    _, near, normals, length = fingertip_contacts(object_mesh, triangles.mean(axis=1))
     w = contact_wrenches(near, normals, reference_point, torque_length)
     if zone_normals.ndim == 3:
         reach = np.einsum("pd,pzd->pz", w, zone_normals).min(axis=1)

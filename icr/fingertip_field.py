@@ -221,6 +221,23 @@ def closest_points(object_mesh, points):
     return np.asarray(faces, dtype=np.int64), near
 
 
+def push_directions(centres, contacts) -> tuple[np.ndarray, np.ndarray]:
+    """The unit direction from each fingertip centre to its contact, along which it pushes,
+    and their distance: ``(normals (s, 3), distances (s,))`` (a zero direction where they
+    coincide)."""
+    gap = np.asarray(contacts, dtype=float) - np.asarray(centres, dtype=float)
+    length = np.linalg.norm(gap, axis=1)
+    return gap / np.maximum(length, 1e-300)[:, None], length
+
+
+def fingertip_contacts(object_mesh, centres):
+    """Where fingertips centred at ``centres`` touch the object, at each centre's nearest
+    point (:func:`closest_points`), and how they push (:func:`push_directions`):
+    ``(faces, points, normals, distances)``."""
+    faces, near = closest_points(object_mesh, centres)
+    return (faces, near, *push_directions(centres, near))
+
+
 def _build_tree(object_mesh):
     import igl
 
@@ -343,8 +360,7 @@ def contact_sets(
     if coplanar:
         touched = _coplanar_ring(object_mesh, touched)
     cent = near[m : m + len(faces)]
-    gap = cent - verts[faces].mean(axis=1)
-    normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
+    normals, _ = push_directions(verts[faces].mean(axis=1), cent)
     table = None
     if reference_point is not None:
         table = feature_generator_table(
@@ -386,10 +402,7 @@ def inherited_sets(
     mug's certification sampled 193,000 pieces where it had sampled 655,000, in 19.9 s where
     it took 25.2 s, with the same result bit for bit."""
     tri = np.asarray(triangles, dtype=float)
-    centre = tri.mean(axis=1)
-    _, cent = closest_points(object_mesh, centre)
-    gap = cent - centre
-    normals = gap / np.maximum(np.linalg.norm(gap, axis=1, keepdims=True), 1e-300)
+    _, cent, normals, _ = fingertip_contacts(object_mesh, tri.mean(axis=1))
     features = np.asarray(features, dtype=np.int64)
     return ContactSets(
         touched=np.asarray(touched, dtype=np.int64),

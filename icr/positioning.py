@@ -119,11 +119,9 @@ def aim_contacts(surface, aims: AimPoints) -> tuple[dict, ...]:
     """
     points = np.asarray(aims.points, dtype=float).reshape(-1, 3)
     if surface.kind == "fingertip":
-        from .fingertip_field import closest_points
+        from .fingertip_field import fingertip_contacts
 
-        faces, near = closest_points(surface.base.mesh, points)
-        gap = near - points
-        normals = gap / np.linalg.norm(gap, axis=1, keepdims=True)
+        faces, near, normals, _ = fingertip_contacts(surface.base.mesh, points)
         centres = near - float(surface.finger_radius) * normals
     else:
         faces = np.asarray(aims.faces, dtype=np.int64)
@@ -426,11 +424,9 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
     if len(regions) < 2:
         return None
     points, edges = _vertices_and_edges(surface, regions)
-    centres = np.asarray(aims, dtype=float) if aims is not None else None
-    if centres is None:
-        centres = np.array([p.mean(axis=0) for p in points])
+    mid = np.array([p.mean(axis=0) for p in points])  # the bounding spheres' centres
+    centres = mid if aims is None else np.asarray(aims, dtype=float)
     trees = [cKDTree(p) for p in points]
-    mid = [p.mean(axis=0) for p in points]
     reach = [float(np.linalg.norm(p - c, axis=1).max()) for p, c in zip(points, mid, strict=True)]
     pairs = [(i, j) for i in range(len(regions)) for j in range(i + 1, len(regions))]
     apart = {}  # no two vertices of the pair are nearer than this (less the margin)
@@ -444,7 +440,7 @@ def region_clearance(surface, regions, aims=None) -> Clearance | None:
         cap *= 1 + _CAP_MARGIN
         if apart[(i, j)] > cap:
             continue
-        d = _least_distance(trees[j], points[i], cap)
+        d = _nearest_within(trees[j], points[i], cap)
         if not np.isfinite(d):
             continue  # every vertex pair beyond both bounds: changes neither
         if best is None or (d, i, j) < best:
@@ -460,7 +456,7 @@ _CAP_MARGIN = 1e-9
 beyond it whatever the rounding of the sums compared with it (about 1e-16 of them)."""
 
 
-def _least_distance(tree, points, cap=np.inf) -> float:
+def _nearest_within(tree, points, cap=np.inf) -> float:
     """The least distance from ``points`` to the points of ``tree``, exactly where it is at
     most ``cap``; ``inf`` where every point is farther (the search stops at ``cap``)."""
     bound = np.nextafter(cap, np.inf) if np.isfinite(cap) else np.inf
@@ -504,7 +500,7 @@ def separated_regions(surface, regions, aim_points_, seeds=()) -> tuple[tuple, i
     for i in range(len(out)):
         for j in range(i + 1, len(out)):
             cap = (2 * r + edges[i] + edges[j]) * (1 + _CAP_MARGIN)
-            near = _least_distance(trees[j], points[i], cap)  # inf: beyond the cap
+            near = _nearest_within(trees[j], points[i], cap)  # inf: beyond the cap
             if near - edges[i] - edges[j] >= 2 * r:
                 continue  # too far apart for fingertips to meet
             u = _direction(aims[i], aims[j])

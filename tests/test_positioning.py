@@ -214,7 +214,7 @@ def test_clearance_and_cuts_of_many_regions_equal_searching_every_pair(knight_su
         seeds = [int(r[0]) for r in regions]
         kept, removed = separated_regions(tips, regions, centres, seeds)
         with pytest.MonkeyPatch.context() as m:
-            m.setattr(positioning, "_least_distance", whole)
+            m.setattr(positioning, "_nearest_within", whole)
             assert (kept, removed) == separated_regions(tips, regions, centres, seeds)
         cut += removed
     assert cut > 0  # some patches came within two radii and were cut
