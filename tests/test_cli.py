@@ -80,6 +80,11 @@ def _write(tmp_path, name, text):
         (lambda t: [MODELS / "box.obj", "--alpha", "0"], "alpha must be in (0, 1]"),
         (lambda t: [MODELS / "box.obj", "--fingers", "6"], "n_fingers must be an integer >= 7"),
         (lambda t: [MODELS / "box.obj", "--torque-length", "-2"], "torque_length"),
+        # alphas of the trade-off ask for it, so they are checked even without --tradeoff
+        (
+            lambda t: [MODELS / "box.obj", "--finger-radius", "0.008", "--tradeoff-alphas", "2"],
+            "--tradeoff-alphas must be in (0, 1]",
+        ),
     ],
 )
 def test_bad_input_is_one_clear_line(tmp_path, capsys, make_args, message):

@@ -20,6 +20,9 @@ from .common import (
     summary,
 )
 
+TRADEOFF_ALPHAS = (0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
+"""Alphas of ``--tradeoff`` when ``--tradeoff-alphas`` is not given."""
+
 
 def add_parser(sub):
     r = sub.add_parser(
@@ -60,8 +63,10 @@ def add_parser(sub):
         "--tradeoff-alphas",
         type=float,
         nargs="+",
-        default=[0.9, 0.75, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1],
-        help="alphas of the trade-off",
+        default=None,
+        help="alphas of the trade-off, each in (0, 1]; implies --tradeoff (default: "
+        + " ".join(f"{a:g}" for a in TRADEOFF_ALPHAS)
+        + ")",
     )
     r.add_argument("--out", help="result file (default: MESHNAME-icr.json)")
     r.add_argument(
@@ -131,6 +136,10 @@ def run(args) -> int:
     coverage = args.coverage or (
         "face" if args.finger_radius or args.objective == "tolerance" else "centroid"
     )
+    if args.tradeoff_alphas is not None:
+        args.tradeoff = True  # asking for its alphas is asking for the trade-off
+    else:
+        args.tradeoff_alphas = list(TRADEOFF_ALPHAS)
     if args.tradeoff:
         if coverage != "face":
             raise IcrError(

@@ -10,9 +10,11 @@ from .physics_options import add_sim_options, job_settings, validation_table
 
 def add_run_options(p, **sim_options):
     """The options of the main job, shared by ``icr run`` and ``icr batch``."""
-    p.add_argument("--alpha", type=float, default=0.5)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--fingers", type=int, default=7)
+    p.add_argument(
+        "--alpha", type=float, default=0.5, help="guaranteed fraction of Q, in (0, 1] (default 0.5)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--fingers", type=int, default=7, help="number of fingers, >= 7 (default 7)")
     add_core_options(p, objective="tolerance", finger_radius="shared")
     add_sim_options(p, **sim_options)
 

@@ -27,9 +27,15 @@ def add_parser(sub):
         "that survive finger-positioning errors, analytically and in MuJoCo.",
     )
     st.add_argument("mesh", nargs="?", help="mesh file (default: the bundled knight)")
-    st.add_argument("--alphas", type=float, nargs="+", default=[0.75, 0.5, 0.25, 1e-5])
+    st.add_argument(
+        "--alphas",
+        type=float,
+        nargs="+",
+        default=[0.75, 0.5, 0.25, 1e-5],
+        help="alphas of the sweep, each in (0, 1] (default 0.75 0.5 0.25 1e-5)",
+    )
     st.add_argument("--alpha", type=float, default=0.5, help="alpha of the error study")
-    st.add_argument("--seed", type=int, default=0)
+    st.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     st.add_argument(
         "--physics",
         type=nonneg_int,

@@ -17,7 +17,9 @@ def add_parser(sub):
     )
     v.add_argument("result", help="an icr-result/2 file")
     v.add_argument("--mesh", help="the object's mesh, if not at the path the result names")
-    v.add_argument("--seed", type=int, default=0)
+    v.add_argument(
+        "--seed", type=int, default=0, help="random seed of the sampled grasps (default 0)"
+    )
     v.add_argument("--out", help="report file (default: RESULT.validation.json)")
     v.add_argument("--plot", help="write FILE.png (displacements) and FILE_grasp.png")
     add_sim_options(v)
