@@ -110,7 +110,7 @@ def accepted_floor(min_quality: float) -> float:
     return float(min_quality) * (1 - RELATIVE) - 1e-12
 
 
-def _quality(wrenches) -> float:
+def qhull_quality(wrenches) -> float:
     """Radius of the largest ball about the origin inside the hull of the wrenches (negative
     outside), by qhull; 0 for a flat hull."""
     try:
@@ -120,7 +120,7 @@ def _quality(wrenches) -> float:
     return float(-hull.equations[:, -1].max())
 
 
-class _Wrenches:
+class StatedWrenches:
     """Contact wrenches at points of the analysed surface, as the README states them."""
 
     def __init__(self, surface):
@@ -189,10 +189,10 @@ def check_consistency(result, surface, path="the result") -> tuple[float, float 
     q = result.quality
     if not math.isclose(result.min_quality, result.alpha * q, rel_tol=1e-9, abs_tol=1e-15):
         _fail(path, f"min_quality {result.min_quality!r} is not alpha * Q = {result.alpha * q!r}")
-    wrench = _Wrenches(surface)
+    wrench = StatedWrenches(surface)
     faces = np.asarray(grasp, dtype=np.int64)
     centroids = wrench(surface.points[faces], faces)
-    rebuilt = _quality(centroids)
+    rebuilt = qhull_quality(centroids)
     if not math.isclose(rebuilt, result.grasp.quality, rel_tol=RELATIVE, abs_tol=1e-12):
         _fail(
             path,
@@ -437,7 +437,7 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
         _fail(
             path, f"summary.n_grasps is {summary['n_grasps']!r}, the regions give {result.n_grasps}"
         )
-    wrench = _Wrenches(surface)
+    wrench = StatedWrenches(surface)
     tri = np.asarray(surface.mesh.vertices)[np.asarray(surface.mesh.faces)]
     rng = np.random.default_rng(seed)
     regions = [np.asarray(r, dtype=np.int64) for r in result.regions]
@@ -455,7 +455,7 @@ def audit(path, *, samples: int = 200, seed: int = 0, mesh=None) -> AuditReport:
             bary = rng.dirichlet(np.ones(3), size=len(faces))
             points = np.einsum("fk,fkd->fd", bary, tri[faces])
         w = wrench(points, faces)
-        lowest = min(lowest, _quality(w))
+        lowest = min(lowest, qhull_quality(w))
         if zones is not None:  # each contact inside its region's zone: a . w >= Q_r
             zone_lowest = min(
                 zone_lowest, min(float((z @ wi).min()) for z, wi in zip(zones, w, strict=True))

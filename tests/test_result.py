@@ -389,13 +389,13 @@ def test_zones_are_shown_to_imply_the_guarantee_or_refused(n_fingers):
     itself: random grasps with each wrench in its zone keep the quality."""
     from types import SimpleNamespace
 
-    from icr.result_audit import _quality, check_zones
+    from icr.result_audit import check_zones, qhull_quality
 
     rng = np.random.default_rng(n_fingers)
     checked = 0
     while checked < 5:
         w = rng.normal(size=(n_fingers, 6))
-        q = _quality(w)
+        q = qhull_quality(w)
         if q <= 0.05:
             continue  # no force closure: draw again
         checked += 1
@@ -414,7 +414,7 @@ def test_zones_are_shown_to_imply_the_guarantee_or_refused(n_fingers):
                         moved[i] = m
                         moves += 1
                         break
-            assert _quality(moved) >= q_r - 1e-12
+            assert qhull_quality(moved) >= q_r - 1e-12
         assert moves >= 20 * n_fingers  # the wrenches did move: the claim was tested
         k = next(i for i, z in enumerate(zones) if len(z) > 1)
         fewer = [list(z) for z in zones]

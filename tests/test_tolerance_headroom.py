@@ -1,0 +1,120 @@
+"""The headroom of a result's tolerance: distances across the surface, and real counterexamples."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import trimesh
+from conftest import MODELS
+from scipy.spatial import ConvexHull, cKDTree
+
+import icr
+from icr.result_audit import accepted_floor
+from icr.tolerance_headroom import _disc_points, tolerance_headroom
+
+
+def _folded_sheet(n=12):
+    """A 2 x 1 grid of squares folded up by 90 degrees along x = 1, and its unfolded
+    coordinates: distances across it are straight lines in the unfolding (a rectangle)."""
+    xs, ys = np.linspace(0, 2, 2 * n + 1), np.linspace(0, 1, n + 1)
+    flat = np.array([(x, y) for y in ys for x in xs])
+    folded = np.column_stack([np.minimum(flat[:, 0], 1), flat[:, 1], np.maximum(flat[:, 0] - 1, 0)])
+    w = len(xs)
+    faces = []
+    for j in range(n):
+        for i in range(2 * n):
+            a, b, c, d = j * w + i, j * w + i + 1, (j + 1) * w + i + 1, (j + 1) * w + i
+            faces += [(a, b, c), (a, c, d)]
+    return trimesh.Trimesh(folded * 0.01, np.array(faces), process=False), flat * 0.01
+
+
+@pytest.mark.parametrize("where", ["inside", "on an edge", "at a corner"])
+def test_distances_are_those_across_the_surface(where):
+    """On a folded sheet the distance across the surface is the straight line of the unfolding:
+    libigl's exact geodesics give it at every vertex (to rounding), the small faces' centroids
+    are never counted nearer than it, and nothing beyond the limit comes back."""
+    mesh, flat = _folded_sheet()
+    face = 3 * 48 + 16  # a face of the first flap: row 3, x from 0.67 to 0.75 cm
+    tri_flat = flat[mesh.faces[face]]
+    bary = {
+        "inside": [0.2, 0.3, 0.5],
+        "on an edge": [0.5, 0.5, 0.0],
+        "at a corner": [1.0, 0.0, 0.0],
+    }[where]
+    source_flat = np.asarray(bary) @ tri_flat
+    source = np.asarray(bary) @ mesh.vertices[mesh.faces[face]]
+    limit = 0.012  # crosses the fold (the source is 0.67 cm from it)
+    points, faces, dist = _disc_points(mesh, face, source, limit, spacing=0.0015, max_faces=30_000)
+    assert (dist <= limit).all() and len(points) > 100
+    # unfold each point: the second flap (z > 0) turned down into z = 0 beyond x = 1 cm
+    unfolded = np.column_stack([points[:, 0] + points[:, 2], points[:, 1]])
+    truth = np.linalg.norm(unfolded - source_flat, axis=1)
+    assert (dist >= truth - 1e-12).all()  # never understated
+    # exact at the vertices (those of the grid; the split faces' are too, the centroids not)
+    gap, _ = cKDTree(mesh.vertices).query(points)
+    on_vertex = gap < 1e-12
+    assert on_vertex.sum() > 20
+    np.testing.assert_allclose(dist[on_vertex], truth[on_vertex], atol=1e-12)
+    # and every point of the surface within the limit is offered: the vertices of the grid
+    # within it, by the unfolded distance
+    grid_truth = np.linalg.norm(flat - source_flat, axis=1)
+    assert on_vertex.sum() == (grid_truth <= limit - 1e-12).sum()
+    # the split surface's points lie on the faces they name
+    from trimesh.triangles import closest_point
+
+    near = closest_point(mesh.triangles[faces], points)
+    assert np.abs(near - points).max() < 1e-12
+
+
+@pytest.fixture(scope="module")
+def box_result(tmp_path_factory):
+    result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, seed=0, coverage="face")
+    path = result.save(tmp_path_factory.mktemp("h") / "box.json")
+    loaded = icr.load_result(path)
+    return loaded, icr.load_analysed_surface(loaded, path)
+
+
+def test_the_bound_is_a_real_counterexample_and_the_tolerance_holds(box_result):
+    """On the box (point contacts) the search finds nothing below Q_r within the proven
+    tolerance, and finds, a little beyond it, fingers within the radius of their aim points
+    whose grasp is not even force closure: checked here by qhull on wrenches rebuilt from the
+    surface's faces."""
+    result, surface = box_result
+    h = tolerance_headroom(result, surface, multiples=(1.0, 1.05, 1.25, 1.5, 2.0, 3.0))
+    assert not h.contradicts
+    assert h.rows[0].radius_m == pytest.approx(h.tolerance_m)
+    assert h.rows[0].least_quality >= accepted_floor(result.min_quality)
+    assert h.bound_m is not None and h.ratio <= 3.0
+    placement = h.rows[-1].placement
+    aims = np.asarray(result.aim_points)
+    # each finger within the bound of its aim point (straight lines are no longer than paths)
+    assert (np.linalg.norm(placement - aims, axis=1) <= h.bound_m + 1e-12).all()
+    # each on the analysed face it names, pushing along that face's normal (point contacts)
+    from trimesh.triangles import closest_point
+
+    faces = h.rows[-1].faces
+    on = closest_point(surface.mesh.triangles[faces], placement)
+    assert np.abs(on - placement).max() < 1e-12
+    normals = -np.asarray(surface.mesh.face_normals)[faces]
+    w = icr.contact_wrenches(placement, normals, surface.reference_point, surface.torque_length)
+    hull = ConvexHull(w)
+    assert -hull.equations[:, -1].max() < result.min_quality
+    assert h.rows[-1].least_quality == pytest.approx(-hull.equations[:, -1].max(), abs=1e-9)
+
+
+def test_a_tolerance_claimed_too_wide_is_contradicted(box_result):
+    """A result whose tolerance is edited up to the bound the search found is caught: the
+    search is an adversarial check of the guarantee, not only a bound."""
+    from dataclasses import replace
+
+    result, surface = box_result
+    bound = tolerance_headroom(result, surface, multiples=(1.0, 1.05, 1.25, 1.5, 2.0, 3.0)).bound_m
+    widened = replace(result, tolerance={**result.tolerance, "min_m": bound})
+    h = tolerance_headroom(widened, surface, multiples=(1.0,))
+    assert h.contradicts and h.bound_m == pytest.approx(bound)
+
+
+def test_a_result_without_tolerance_is_refused(box_surface):
+    result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, seed=0)  # centroid coverage
+    with pytest.raises(icr.ParameterError, match="no positioning tolerance"):
+        tolerance_headroom(result, box_surface)
