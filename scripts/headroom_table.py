@@ -12,7 +12,7 @@ itself; the script then says so and exits with status 1.
 Prints a Markdown table with the machine's core count, and with ``--plot`` draws the least
 quality against the radius for every result.
 
-    python scripts/tolerance_headroom.py RESULT.json [RESULT.json ...] [--plot headroom.png]
+    python scripts/headroom_table.py RESULT.json [RESULT.json ...] [--plot headroom.png]
 """
 
 from __future__ import annotations
