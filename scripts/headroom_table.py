@@ -35,17 +35,20 @@ def _plot(runs, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for name, h in runs:
+    fig, ax = plt.subplots(figsize=(9.5, 4.8))
+    colours = plt.get_cmap("tab20")  # ten dark hues first, then their light pairs
+    for i, (name, h) in enumerate(runs):
         x = [r.radius_m / h.tolerance_m for r in h.rows]
         y = [r.least_quality / h.min_quality for r in h.rows]
-        ax.plot(x, y, marker="o", label=f"{name} (t = {1000 * h.tolerance_m:.3g} mm)")
+        label = f"{name} (t = {1000 * h.tolerance_m:.3g} mm)"
+        colour = colours((2 * i) % 20 + (2 * i) // 20 % 2)
+        ax.plot(x, y, marker="o", ms=4, color=colour, label=label)
     ax.axhline(1.0, color="k", lw=0.8, ls="--")
-    ax.text(1.0, 1.02, "Q_r", va="bottom")
+    ax.annotate("Q_r", (0.99, 1.0), xycoords=("axes fraction", "data"), ha="right", va="bottom")
     ax.set_xlabel("radius about the aim points / proven tolerance t")
     ax.set_ylabel("least quality found / Q_r")
     ax.set_title("Least quality with every finger within the radius of its aim point")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
