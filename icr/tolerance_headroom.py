@@ -9,17 +9,20 @@ whatever zones or proof it uses. So the least such ``rho`` bounds from above wha
 regions about these aim points could ever give. What is left for a better method is the ratio
 ``rho / t``: the *headroom*. Other aim points or another grasp are not covered by it.
 
-**Distances.** A point ``p`` of a face ``f`` of the analysed surface is counted at
-``D(p) = min_v (d(v) + |p - v|)`` over ``f``'s corners ``v``, and at ``|p - a|`` on the aim
-point's own face. Here ``d`` is the shortest path over the mesh's edges from the corners of the
-aim point's face, each starting at its straight distance from ``a``. Each term is the length of
-a path on the surface (straight segments inside faces, then edges). So ``D(p)`` is never below
-the distance across the surface, and a point counted within ``rho`` truly lies within ``rho``.
+**Distances.** About each aim point ``a``, the faces of the analysed surface within the largest
+radius asked (every surface path shorter than it stays on them) are taken, ``a`` is made a
+vertex of its face, and they are split in four until their edges are about ``spacing`` long (a
+tenth of the tolerance unless told; at most 30,000 faces). libigl's exact geodesics
+(:func:`igl.exact_geodesic`, MMP) give each vertex of the split faces its distance across them
+from ``a``; each small face's centroid is counted at its nearest corner's distance plus the
+straight way to it, a path on the surface, so never below the true distance. A point counted
+within ``rho`` truly lies within ``rho``.
 
-**Search.** Points are drawn uniformly by area over the surface within the largest radius asked.
-Each gets the exact contact wrench the README states (:class:`icr.result_audit.StatedWrenches`:
-the nearest object point for fingertips). From random placements, each finger in turn moves to
-the point of its disc that lowers the grasp's quality most (every point at once,
+**Search.** The candidates of a finger are those vertices and centroids within ``rho`` (at most
+``per_disc`` of them, drawn at random, and always the aim point itself). Each gets the exact
+contact wrench the README states (:class:`icr.result_audit.StatedWrenches`: the nearest object
+point for fingertips). From the aim points and from random placements, each finger in turn
+moves to the candidate that lowers the grasp's quality most (every candidate at once,
 :func:`icr.quality.simplex_qualities`), until no move lowers it. The least placement found is
 measured again with qhull (:func:`icr.result_audit.qhull_quality`). This is a search, not a
 proof: a radius where it finds nothing below ``Q_r`` is not thereby guaranteed, but a
@@ -325,16 +328,16 @@ def tolerance_headroom(
     for m in multiples:
         radius = m * tolerance
         cands, where = [], []
-        for points, w, bound in discs:
+        for k, (points, w, bound) in enumerate(discs):
             inside = np.flatnonzero(bound <= radius)
             if len(inside) > per_disc:
                 inside = rng.choice(inside, size=int(per_disc), replace=False)
             # the aim point itself is always a choice: the descent may leave a finger there
-            cands.append(np.vstack([aim_wrenches[len(cands)][None], w[inside]]))
+            cands.append(np.vstack([aim_wrenches[k][None], w[inside]]))
             where.append(
                 (
-                    np.vstack([aims[len(where)][None], points[inside]]),
-                    np.concatenate([[aim_faces[len(where)]], discs_faces[len(where)][inside]]),
+                    np.vstack([aims[k][None], points[inside]]),
+                    np.concatenate([[aim_faces[k]], discs_faces[k][inside]]),
                 )
             )
         alone = np.empty(len(cands))

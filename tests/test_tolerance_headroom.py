@@ -118,3 +118,40 @@ def test_a_result_without_tolerance_is_refused(box_surface):
     result = icr.compute_icr(MODELS / "box.obj", alpha=0.5, seed=0)  # centroid coverage
     with pytest.raises(icr.ParameterError, match="no positioning tolerance"):
         tolerance_headroom(result, box_surface)
+
+
+def test_with_fingertips_the_counterexample_is_a_real_sphere_placement():
+    """On the knight with 4 mm fingertips (the quality objective's regions, which leave room):
+    nothing below Q_r within the proven tolerance, and the bound's placement is one of real
+    spheres. Each centre lies about r from the object, and the wrenches rebuilt from the
+    nearest points found by brute force over the object's faces (not libigl's tree, which the
+    search used) span a hull that qhull finds below Q_r."""
+    r = 0.004
+    knight = icr.load_surface(MODELS / "knight.obj")
+    p = icr.analyse(knight, finger_radius=r, coverage="face", alpha=0.5, seed=0)
+    result, surface = p.result, p.surface
+    h = tolerance_headroom(result, surface, multiples=(1.0, 2.0, 3.0))
+    assert not h.contradicts and h.rows[0].least_quality >= accepted_floor(result.min_quality)
+    assert h.bound_m is not None
+    centres = h.rows[-1].placement
+    aims = np.asarray(result.aim_points)
+    assert (np.linalg.norm(centres - aims, axis=1) <= h.bound_m + 1e-12).all()
+    from trimesh.triangles import closest_point
+
+    obj = trimesh.load(MODELS / "knight.obj", force="mesh")
+    near = []
+    for c in centres:  # brute force: the nearest point of every object face
+        each = closest_point(obj.triangles, np.repeat(c[None], len(obj.faces), axis=0))
+        near.append(each[np.argmin(np.linalg.norm(each - c, axis=1))])
+    near = np.array(near)
+    gap = np.linalg.norm(near - centres, axis=1)
+    # a sphere centred there touches the object: the flat faces lie on or just under the curved
+    # surface of centres (within 5 % of r), and never farther than r plus the way to the
+    # nearest vertex of the surface as built, which lies at r (test_fingertip_field's bounds)
+    snapped, _ = cKDTree(np.asarray(surface.fingertip.vertices)).query(centres)
+    assert gap.min() >= 0.95 * r and np.all(gap <= r + snapped + 1e-9)
+    normals = (near - centres) / gap[:, None]
+    w = icr.contact_wrenches(centres, normals, surface.reference_point, surface.torque_length)
+    q = -ConvexHull(w).equations[:, -1].max()
+    assert q < result.min_quality
+    assert h.rows[-1].least_quality == pytest.approx(q, abs=1e-6)
