@@ -4,19 +4,20 @@ A result proves that fingers placed within ``t`` of their aim points (measured a
 surface) hold the object with quality at least ``Q_r``. That is a lower bound of what the
 object allows there. This module looks for an upper bound. Take a radius ``rho`` and a
 placement of every finger within ``rho`` of its aim point whose quality is below ``Q_r``. No
-guarantee about those aim points with one radius for all fingers can then state ``rho``,
-whatever zones or proof it uses. So the least such ``rho`` bounds from above what widening the
-regions about these aim points could ever give. What is left for a better method is the ratio
-``rho / t``: the *headroom*. Other aim points or another grasp are not covered by it.
+guarantee about those aim points whose fingers may each miss by ``rho`` or more can then hold,
+whatever zones or proof it uses: its tolerance (the smallest miss it allows) is below ``rho``.
+So the least such ``rho`` bounds from above what widening the regions about these aim points
+could ever give. What is left for a better method is the ratio ``rho / t``: the *headroom*.
+Other aim points or another grasp are not covered by it.
 
 **Distances.** About each aim point ``a``, the faces of the analysed surface within the largest
 radius asked (every surface path shorter than it stays on them) are taken, ``a`` is made a
 vertex of its face, and they are split in four until their edges are about ``spacing`` long (a
-tenth of the tolerance unless told; at most 30,000 faces). libigl's exact geodesics
-(:func:`igl.exact_geodesic`, MMP) give each vertex of the split faces its distance across them
-from ``a``; each small face's centroid is counted at its nearest corner's distance plus the
-straight way to it, a path on the surface, so never below the true distance. A point counted
-within ``rho`` truly lies within ``rho``.
+tenth of the tolerance unless told; fewer splits where they would pass 30,000 faces). libigl's
+exact geodesics (:func:`igl.exact_geodesic`, MMP) give each vertex of the split faces its
+distance across them from ``a``; each small face's centroid is counted at its nearest corner's
+distance plus the straight way to it, a path on the surface, so never below the true distance.
+A point counted within ``rho`` truly lies within ``rho``.
 
 **Search.** The candidates of a finger are those vertices and centroids within ``rho`` (at most
 ``per_disc`` of them, drawn at random, and always the aim point itself). Each gets the exact
@@ -119,11 +120,12 @@ def _disc_points(mesh, face: int, point, limit: float, spacing: float, max_faces
     faces being those of ``mesh`` they lie on.
 
     The faces within ``limit`` of ``point`` (every surface path shorter than ``limit`` stays
-    on them), ``point`` made a vertex of its face, are split in four until their edges are
-    about ``spacing`` long (:func:`trimesh.remesh.subdivide`, at most ``max_faces``); libigl's
-    exact geodesics (:func:`igl.exact_geodesic`) then give every vertex its distance. The
-    points are those vertices, and the centroids of the small faces counted at their nearest
-    corner's distance plus the way to it, which never understates."""
+    on them), ``point`` made a vertex of its face (:func:`_with_source`), are split in four
+    until their edges are about ``spacing`` long (:func:`trimesh.remesh.subdivide`; fewer
+    splits where they would pass ``max_faces``); libigl's exact geodesics
+    (:func:`igl.exact_geodesic`) then give every vertex its distance. The points are those
+    vertices, and the centroids of the small faces counted at their nearest corner's distance
+    plus the way to it, which never understates."""
     import igl
     from trimesh.remesh import subdivide
     from trimesh.triangles import closest_point
@@ -180,21 +182,24 @@ def _with_source(v, f, parent, at, point, tol=1e-6):
     ``point``, on face ``at``, made a vertex: ``(v, f, parent, source vertex, offset)``. Inside
     the face it splits it in three; on an edge (a barycentric coordinate below ``tol``) it splits
     the two faces of that edge in two, where three faces would leave one without area; at a
-    corner the corner is the source, ``offset`` (its distance to ``point``) added to every
-    distance."""
+    corner the corner is the source. The source is the point of the face nearest ``point`` on
+    that face, edge or corner, so that every split face stays flat; ``offset``, the straight way
+    from ``point`` to it, is added to every distance (a path on the surface: never understated).
+    """
     corners = f[at]
     tri = v[corners]
     e1, e2, q = tri[1] - tri[0], tri[2] - tri[0], point - tri[0]
     gram = np.array([[e1 @ e1, e1 @ e2], [e1 @ e2, e2 @ e2]])
-    s, t = np.linalg.solve(gram, [q @ e1, q @ e2])
+    (s, t), *_ = np.linalg.lstsq(gram, [q @ e1, q @ e2], rcond=None)
     bary = np.array([1 - s - t, s, t])
     small = bary < tol
     if small.sum() >= 2:  # at a corner
         corner = int(corners[np.argmax(bary)])
         return v, f, parent, corner, float(np.linalg.norm(v[corner] - point))
     apex = len(v)
-    v = np.vstack([v, point[None]])
     if not small.any():  # inside: three faces
+        source = bary @ tri
+        v = np.vstack([v, source[None]])
         a, b, c = corners
         split = np.array([[a, b, apex], [b, c, apex], [c, a, apex]])
         keep = np.ones(len(f), dtype=bool)
@@ -204,11 +209,15 @@ def _with_source(v, f, parent, at, point, tol=1e-6):
             np.vstack([f[keep], split]),
             np.concatenate([parent[keep], np.repeat(parent[at], 3)]),
             apex,
-            0.0,
+            float(np.linalg.norm(source - point)),
         )
     # on the edge opposite the small coordinate: both faces holding that edge split in two
     k = int(np.argmax(small))
     a, b = corners[(k + 1) % 3], corners[(k + 2) % 3]
+    edge = v[b] - v[a]
+    along = float(np.clip((point - v[a]) @ edge / (edge @ edge), 0.0, 1.0))
+    source = v[a] + along * edge
+    v = np.vstack([v, source[None]])
     holds = np.flatnonzero(np.isin(f, [a, b]).sum(axis=1) == 2)
     keep = np.ones(len(f), dtype=bool)
     keep[holds] = False
@@ -219,7 +228,13 @@ def _with_source(v, f, parent, at, point, tol=1e-6):
         o, x, y = row[i], row[(i + 1) % 3], row[(i + 2) % 3]  # x -> y is the edge, in order
         new_faces.append(np.array([[o, x, apex], [o, apex, y]]))
         new_parent.append(np.repeat(parent[h], 2))
-    return v, np.vstack(new_faces), np.concatenate(new_parent), apex, 0.0
+    return (
+        v,
+        np.vstack(new_faces),
+        np.concatenate(new_parent),
+        apex,
+        float(np.linalg.norm(source - point)),
+    )
 
 
 def _aim_faces(mesh, regions, aims) -> list[int]:
@@ -300,36 +315,47 @@ def tolerance_headroom(
             "the result states no positioning tolerance (centroid coverage): compute it with "
             "--coverage face"
         )
+    if result.tolerance.get("min_m") is None:
+        raise ParameterError(
+            "the result's tolerance is unbounded (no region has a boundary): nothing to widen"
+        )
+    if len(result.aim_points) != 7:
+        raise ParameterError(
+            f"the headroom search scores seven-finger grasps; this result has "
+            f"{len(result.aim_points)} fingers"
+        )
     tolerance = float(result.tolerance["min_m"])
-    multiples = sorted(float(m) for m in multiples)
-    if not multiples or multiples[0] <= 0 or not np.isfinite(multiples[-1]):
+    multiples = [float(m) for m in multiples]
+    if not multiples or not all(np.isfinite(m) and m > 0 for m in multiples):
         raise ParameterError(f"multiples must be positive and finite; got {multiples}")
+    multiples = sorted(multiples)
     for name, value in (("per_disc", per_disc), ("starts", starts)):
         if int(value) < 1:
             raise ParameterError(f"{name} must be at least 1; got {value}")
     if not tolerance > 0:
         raise ParameterError(f"the result's tolerance is {tolerance} m: nothing to widen")
     rng = np.random.default_rng(seed)
-    wrench = StatedWrenches(surface)
+    wrenches_at = StatedWrenches(surface)
     aims = np.asarray(result.aim_points, dtype=float)
     aim_faces = _aim_faces(surface.mesh, result.regions, aims)
-    aim_wrenches = wrench(aims, aim_faces)
+    aim_wrenches = wrenches_at(aims, aim_faces)
     limit = multiples[-1] * tolerance
     spacing = tolerance / 10 if spacing is None else float(spacing)
     if not spacing > 0:
         raise ParameterError(f"spacing must be positive; got {spacing}")
     discs, discs_faces = [], []
-    for a, f in zip(aims, aim_faces, strict=True):
-        points, faces, bound = _disc_points(surface.mesh, f, a, limit, spacing, _MAX_FACES)
-        discs.append((points, wrench(points, faces) if len(points) else np.zeros((0, 6)), bound))
+    for a, aim_face in zip(aims, aim_faces, strict=True):
+        points, faces, dist = _disc_points(surface.mesh, aim_face, a, limit, spacing, _MAX_FACES)
+        w = wrenches_at(points, faces) if len(points) else np.zeros((0, 6))
+        discs.append((points, w, dist))
         discs_faces.append(faces)
     floor = accepted_floor(result.min_quality)
     rows, bound_m = [], None
     for m in multiples:
         radius = m * tolerance
         cands, where = [], []
-        for k, (points, w, bound) in enumerate(discs):
-            inside = np.flatnonzero(bound <= radius)
+        for k, (points, w, dist) in enumerate(discs):
+            inside = np.flatnonzero(dist <= radius)
             if len(inside) > per_disc:
                 inside = rng.choice(inside, size=int(per_disc), replace=False)
             # the aim point itself is always a choice: the descent may leave a finger there
@@ -345,17 +371,19 @@ def tolerance_headroom(
             batch = np.repeat(aim_wrenches[None], len(w), axis=0)
             batch[:, k] = w
             alone[k] = float(simplex_qualities(batch).min())
+        # each start's end judged by qhull: simplex_qualities scores 0 for every grasp that is
+        # not force closure and for ill-conditioned ones, which need not be the least
         least, least_pick = np.inf, [0] * len(cands)
         for s in range(int(starts)):
             start = [0] * len(cands) if s == 0 else [int(rng.integers(len(w))) for w in cands]
-            pick, q = _descend(cands, start, int(rounds))
+            pick, _ = _descend(cands, start, int(rounds))
+            q = qhull_quality(np.stack([w[i] for w, i in zip(cands, pick, strict=True)]))
             if q < least:
                 least, least_pick = q, pick
-        chosen = np.stack([w[i] for w, i in zip(cands, least_pick, strict=True)])
         rows.append(
             HeadroomRow(
                 radius,
-                qhull_quality(chosen),
+                least,
                 alone,
                 np.stack([p[i] for (p, _), i in zip(where, least_pick, strict=True)]),
                 np.array([f[i] for (_, f), i in zip(where, least_pick, strict=True)]),

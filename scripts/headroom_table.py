@@ -5,12 +5,13 @@ found with every finger within radius ``rho`` of its aim point, measured across 
 for ``rho`` at multiples of the result's tolerance ``t``
 (:func:`icr.tolerance_headroom.tolerance_headroom`).
 The search stops at the first radius where it finds a placement below ``Q_r``: no guarantee
-about those aim points can state that radius, so ``rho / t`` bounds what any widening of the
-regions about them could gain. At ``rho = t`` such a placement would contradict the guarantee
-itself; the script then says so and exits with status 1.
+about those aim points can state a tolerance (the smallest miss it allows a finger) of that
+radius, so ``rho / t`` bounds what any widening of the regions about them could
+gain. At ``rho = t`` such a placement would contradict the guarantee itself.
 
 Prints a Markdown table with the machine's core count, and with ``--plot`` draws the least
-quality against the radius for every result.
+quality against the radius for every result. Exit status: 1 if a guarantee is contradicted,
+else 2 if a file could not be measured (one line each on stderr; the others still are), else 0.
 
     python scripts/headroom_table.py RESULT.json [RESULT.json ...] [--plot headroom.png]
 """
@@ -26,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import icr
+from icr.result_audit import accepted_floor
 from icr.tolerance_headroom import DEFAULT_MULTIPLES, tolerance_headroom
 
 
@@ -70,8 +72,11 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--plot", type=Path, help="write the least quality against the radius")
     args = ap.parse_args(argv)
+    if args.plot is not None and not args.plot.parent.resolve().is_dir():
+        print(f"--plot: no folder {args.plot.parent}; make it or name another", file=sys.stderr)
+        return 2
 
-    runs, contradicted = [], False
+    runs, contradicted, failed = [], False, False
     print(f"{os.cpu_count()} cores")
     print(
         "| result | finger radius (mm) | Q_r | proven tolerance t (mm) | least quality / Q_r at t "
@@ -86,9 +91,10 @@ def main(argv=None) -> int:
             h = tolerance_headroom(
                 result, surface, multiples=args.multiples, starts=args.starts, seed=args.seed
             )
-        except icr.IcrError as exc:
+        except icr.IcrError as exc:  # the others are still measured
             print(f"{path}: {exc}", file=sys.stderr)
-            return 2
+            failed = True
+            continue
         seconds = time.perf_counter() - start
         runs.append((path.stem, h))
         contradicted |= h.contradicts
@@ -98,20 +104,20 @@ def main(argv=None) -> int:
             bound, ratio, alone = f"> {1000 * h.rows[-1].radius_m:.3g}", "-", "-"
         else:
             row = h.rows[-1]
-            broken = np.flatnonzero(row.alone < h.min_quality)
+            broken = np.flatnonzero(row.alone < accepted_floor(h.min_quality))
             bound, ratio = f"{1000 * h.bound_m:.3g}", f"{h.ratio:.3g}"
             alone = ", ".join(str(int(k)) for k in broken) or "none (only together)"
         print(
             f"| {path.name} | {1000 * result.finger_radius:.3g} | {h.min_quality:.4g} | "
             f"{1000 * h.tolerance_m:.3g} | {first} | {bound} | {ratio} | {alone} | {seconds:.1f} |"
         )
-    if args.plot:
+    if args.plot and runs:
         _plot(runs, args.plot)
         print(f"wrote {args.plot}")
     if contradicted:
         print("a placement within a proven tolerance fell below Q_r: the guarantee is wrong")
         return 1
-    return 0
+    return 2 if failed else 0
 
 
 if __name__ == "__main__":

@@ -85,6 +85,9 @@ def _write(tmp_path, name, text):
             lambda t: [MODELS / "box.obj", "--finger-radius", "0.008", "--tradeoff-alphas", "2"],
             "--tradeoff-alphas must be in (0, 1]",
         ),
+        # the error names the option the user gave
+        (lambda t: [MODELS / "box.obj", "--tradeoff-alphas", "0.5"], "--tradeoff-alphas needs"),
+        (lambda t: [MODELS / "box.obj", "--tradeoff"], "--tradeoff needs --coverage face"),
     ],
 )
 def test_bad_input_is_one_clear_line(tmp_path, capsys, make_args, message):

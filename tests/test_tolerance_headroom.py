@@ -28,21 +28,37 @@ def _folded_sheet(n=12):
     return trimesh.Trimesh(folded * 0.01, np.array(faces), process=False), flat * 0.01
 
 
-@pytest.mark.parametrize("where", ["inside", "on an edge", "at a corner"])
+WHERE = {
+    "inside": [0.2, 0.3, 0.5],
+    "on an edge": [0.5, 0.5, 0.0],
+    "at a corner": [1.0, 0.0, 0.0],
+    "next to an edge": [0.5, 0.5 - 4e-7, 4e-7],  # within _with_source's tolerance of it
+    "next to a corner": [1 - 4e-7, 2e-7, 2e-7],
+}
+
+
+@pytest.mark.parametrize("where", list(WHERE))
 def test_distances_are_those_across_the_surface(where):
     """On a folded sheet the distance across the surface is the straight line of the unfolding:
     libigl's exact geodesics give it at every vertex (to rounding), the small faces' centroids
-    are never counted nearer than it, and nothing beyond the limit comes back."""
+    are never counted nearer than it, and nothing beyond the limit comes back. A source next to
+    an edge or a corner is moved onto it, and the way there added: never understated, and at a
+    vertex at most twice that way too long (the triangle inequality both ways)."""
     mesh, flat = _folded_sheet()
     face = 3 * 48 + 16  # a face of the first flap: row 3, x from 0.67 to 0.75 cm
     tri_flat = flat[mesh.faces[face]]
-    bary = {
-        "inside": [0.2, 0.3, 0.5],
-        "on an edge": [0.5, 0.5, 0.0],
-        "at a corner": [1.0, 0.0, 0.0],
-    }[where]
-    source_flat = np.asarray(bary) @ tri_flat
-    source = np.asarray(bary) @ mesh.vertices[mesh.faces[face]]
+    bary = np.asarray(WHERE[where])
+    source_flat = bary @ tri_flat
+    tri = mesh.vertices[mesh.faces[face]]
+    source = bary @ tri
+    moved = 0.0  # the way from the source to where _with_source puts it
+    if where == "next to a corner":
+        moved = np.linalg.norm(source - tri[0])
+    elif where == "next to an edge":
+        edge = tri[1] - tri[0]
+        foot = tri[0] + (source - tri[0]) @ edge / (edge @ edge) * edge
+        moved = np.linalg.norm(source - foot)
+    assert (moved > 0) == where.startswith("next")
     limit = 0.012  # crosses the fold (the source is 0.67 cm from it)
     points, faces, dist = _disc_points(mesh, face, source, limit, spacing=0.0015, max_faces=30_000)
     assert (dist <= limit).all() and len(points) > 100
@@ -54,7 +70,7 @@ def test_distances_are_those_across_the_surface(where):
     gap, _ = cKDTree(mesh.vertices).query(points)
     on_vertex = gap < 1e-12
     assert on_vertex.sum() > 20
-    np.testing.assert_allclose(dist[on_vertex], truth[on_vertex], atol=1e-12)
+    assert (dist[on_vertex] <= truth[on_vertex] + 2 * moved + 1e-12).all()
     # and every point of the surface within the limit is offered: the vertices of the grid
     # within it, by the unfolded distance
     grid_truth = np.linalg.norm(flat - source_flat, axis=1)
@@ -76,15 +92,14 @@ def box_result(tmp_path_factory):
 
 def test_the_bound_is_a_real_counterexample_and_the_tolerance_holds(box_result):
     """On the box (point contacts) the search finds nothing below Q_r within the proven
-    tolerance, and finds, a little beyond it, fingers within the radius of their aim points
-    whose grasp is not even force closure: checked here by qhull on wrenches rebuilt from the
-    surface's faces."""
+    tolerance, and finds, beyond it, fingers within the radius of their aim points whose grasp
+    is below Q_r: checked here by qhull on wrenches rebuilt from the surface's faces."""
     result, surface = box_result
     h = tolerance_headroom(result, surface, multiples=(1.0, 1.05, 1.25, 1.5, 2.0, 3.0))
     assert not h.contradicts
     assert h.rows[0].radius_m == pytest.approx(h.tolerance_m)
     assert h.rows[0].least_quality >= accepted_floor(result.min_quality)
-    assert h.bound_m is not None and h.ratio <= 3.0
+    assert h.bound_m is not None and h.rows[-1].radius_m == h.bound_m > h.tolerance_m
     placement = h.rows[-1].placement
     aims = np.asarray(result.aim_points)
     # each finger within the bound of its aim point (straight lines are no longer than paths)
@@ -104,13 +119,15 @@ def test_the_bound_is_a_real_counterexample_and_the_tolerance_holds(box_result):
 
 def test_a_tolerance_claimed_too_wide_is_contradicted(box_result):
     """A result whose tolerance is edited up to the bound the search found is caught: the
-    search is an adversarial check of the guarantee, not only a bound."""
+    search is an adversarial check of the guarantee, not only a bound. (It is a new search,
+    over the discs of the widened tolerance split as finely as before, with the same seed.)"""
     from dataclasses import replace
 
     result, surface = box_result
-    bound = tolerance_headroom(result, surface, multiples=(1.0, 1.05, 1.25, 1.5, 2.0, 3.0)).bound_m
+    first = tolerance_headroom(result, surface, multiples=(1.0, 1.05, 1.25, 1.5, 2.0, 3.0))
+    bound = first.bound_m
     widened = replace(result, tolerance={**result.tolerance, "min_m": bound})
-    h = tolerance_headroom(widened, surface, multiples=(1.0,))
+    h = tolerance_headroom(widened, surface, multiples=(1.0,), spacing=first.tolerance_m / 10)
     assert h.contradicts and h.bound_m == pytest.approx(bound)
 
 
@@ -155,3 +172,25 @@ def test_with_fingertips_the_counterexample_is_a_real_sphere_placement():
     q = -ConvexHull(w).equations[:, -1].max()
     assert q < result.min_quality
     assert h.rows[-1].least_quality == pytest.approx(q, abs=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda r: {"tolerance": {**r.tolerance, "min_m": None}}, "unbounded"),
+        (lambda r: {"aim_points": [*r.aim_points, r.aim_points[0]]}, "seven-finger"),
+    ],
+)
+def test_what_it_cannot_measure_is_refused(box_result, edit, message):
+    from dataclasses import replace
+
+    result, surface = box_result
+    with pytest.raises(icr.ParameterError, match=message):
+        tolerance_headroom(replace(result, **edit(result)), surface)
+
+
+@pytest.mark.parametrize("multiples", [(), (1.0, float("nan"), 2.0), (0.0, 1.0), (1.0, -2.0)])
+def test_bad_multiples_are_refused(box_result, multiples):
+    result, surface = box_result
+    with pytest.raises(icr.ParameterError, match="multiples must be positive and finite"):
+        tolerance_headroom(result, surface, multiples=multiples)

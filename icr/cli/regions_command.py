@@ -136,6 +136,7 @@ def run(args) -> int:
     coverage = args.coverage or (
         "face" if args.finger_radius or args.objective == "tolerance" else "centroid"
     )
+    asked = "--tradeoff" if args.tradeoff else "--tradeoff-alphas"
     if args.tradeoff_alphas is not None:
         args.tradeoff = True  # asking for its alphas is asking for the trade-off
     else:
@@ -143,7 +144,7 @@ def run(args) -> int:
     if args.tradeoff:
         if coverage != "face":
             raise IcrError(
-                "--tradeoff needs --coverage face: with centroid coverage only face centroids "
+                f"{asked} needs --coverage face: with centroid coverage only face centroids "
                 "are guaranteed, so no positioning tolerance is stated"
             )
         for a in args.tradeoff_alphas:
