@@ -3,11 +3,11 @@
 For each result file (written by ``icr regions`` with face coverage): the least grasp quality
 found with every finger within radius ``rho`` of its aim point, measured across the surface,
 for ``rho`` at multiples of the result's tolerance ``t``
-(:func:`icr.tolerance_headroom.tolerance_headroom`).
-The search stops at the first radius where it finds a placement below ``Q_r``: no guarantee
-about those aim points can state a tolerance (the smallest miss it allows a finger) of that
-radius, so ``rho / t`` bounds what any widening of the regions about them could
-gain. At ``rho = t`` such a placement would contradict the guarantee itself.
+(:func:`icr.tolerance_headroom.tolerance_headroom`). The search stops at the first radius where
+it finds a placement below ``Q_r``: no guarantee about those aim points can state a tolerance
+(the smallest miss it allows a finger) of that radius, so ``rho / t`` bounds what any widening
+of the regions about them could gain. At ``rho = t`` such a placement would contradict the
+guarantee itself.
 
 Prints a Markdown table with the machine's core count, and with ``--plot`` draws the least
 quality against the radius for every result. Exit status: 1 if a guarantee is contradicted,
@@ -101,7 +101,8 @@ def main(argv=None) -> int:
         at_t = [r for r in h.rows if r.radius_m <= h.tolerance_m]
         first = f"{at_t[-1].least_quality / h.min_quality:.3f}" if at_t else "-"
         if h.bound_m is None:
-            bound, ratio, alone = f"> {1000 * h.rows[-1].radius_m:.3g}", "-", "-"
+            bound = f"none found up to {1000 * h.rows[-1].radius_m:.3g}"
+            ratio, alone = "-", "-"
         else:
             row = h.rows[-1]
             broken = np.flatnonzero(row.alone < accepted_floor(h.min_quality))
