@@ -117,6 +117,86 @@ def _version() -> str:
     return __version__
 
 
+def _labelled(stage, label: str, labelled: bool):
+    """``stage`` with ``[label]`` after each name (``stage`` itself unless ``labelled``)."""
+    if stage is None or not labelled:
+        return stage
+    return lambda name: stage(f"{name} [{label}]")
+
+
+def _search_and_certify(
+    surface,
+    opt,
+    search,
+    regions,
+    rng,
+    *,
+    objective,
+    method,
+    n_starts,
+    effort,
+    alpha,
+    refine_levels,
+    tolerances,
+    stage,
+) -> dict:
+    """The tolerance objective's search from ``rng`` (with ``objective="tolerance"``), the
+    certification of its best grasps and Algorithm 2's, and on a fingertip surface the regions
+    cut apart: ``{"widening", "cert", "reference", "alone", "separation", "timings"}``."""
+    from .widening import certify_best, kept_apart
+
+    widening, separation, alone, timings = None, None, False, {}
+    if objective == "tolerance":
+        from .widening import extra_starts, widen_regions
+
+        t0 = time.perf_counter()
+        report(stage, f"{STAGES[3]}: Algorithm 2 from {n_starts} further starts")
+        more = extra_starts(surface, n_starts, rng, method=method, tolerances=tolerances)
+        report(stage, f"{STAGES[3]}: search from {n_starts + 1} starts")
+        widening = widen_regions(
+            surface, [opt.grasp, *more], regions.min_quality, rng=rng, tolerances=tolerances
+        )
+        timings["tolerance_search"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    # the search compares grasps by estimates: measure its best few exactly, and
+    # Algorithm 2's grasp, and keep the widest (so never narrower than Algorithm 2's)
+    ranked = () if widening is None else widening.ranked
+    cert, reference = certify_best(
+        surface,
+        opt.grasp,
+        ranked,
+        regions.min_quality,
+        refine_levels,
+        alpha,
+        tolerances,
+        keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
+        fit=objective == "tolerance",  # the widest in zones fitted to its regions
+        refit=effort == "full",
+        stage=within(stage, STAGES[4]),
+    )
+    timings["certification"] = time.perf_counter() - t0
+    if cert.surface.kind == "fingertip":  # no two fingertips may overlap anywhere
+        alone = cert is reference  # Algorithm 2's regions are the widest
+        t0 = time.perf_counter()
+        report(stage, STAGES[5])
+        before = cert.aims.min_radius
+        cert, removed = kept_apart(cert)
+        timings["separation"] = time.perf_counter() - t0
+        separation = {
+            "faces_removed": removed,
+            "tolerance_before_m": _finite(before),
+            "tolerance_after_m": _finite(cert.aims.min_radius),
+        }
+    return {
+        "widening": widening,
+        "cert": cert,
+        "reference": reference,
+        "alone": alone,
+        "separation": separation,
+        "timings": timings,
+    }
+
+
 def run_pipeline(
     surface: ContactSurface,
     *,
@@ -128,6 +208,7 @@ def run_pipeline(
     objective: str = "quality",
     n_starts: int = DEFAULT_STARTS,
     effort: str = "full",
+    restarts: int = 1,
     refine_levels: int = 2,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     stage=None,
@@ -163,6 +244,15 @@ def run_pipeline(
             "fingers, or objective='quality' (--objective quality) for more"
         )
     check_range("n_starts", n_starts, low=0, high=1000)
+    check_range("restarts", restarts, low=1, high=100)
+    if restarts != int(restarts):
+        raise ParameterError(f"restarts must be an integer; got {restarts}")
+    restarts = int(restarts)
+    if restarts > 1 and objective != "tolerance":
+        raise ParameterError(
+            f"restarts={restarts} are searches of the tolerance objective: use "
+            "objective='tolerance' (--objective tolerance), or one restart"
+        )
     from .widening import check_effort
 
     check_effort(effort)
@@ -201,60 +291,47 @@ def run_pipeline(
             surface, opt.grasp, alpha=alpha, coverage=coverage, tolerances=tolerances
         )
     widening = None
+    restart_record = None  # the widest of several restarts kept: each one's tolerance
     separation = None  # fingertips' regions cut apart (icr.widening.kept_apart)
     proof = None  # fingertips' contacts proven (icr.widening.proven)
     grasp, final, aims = opt.grasp, regions, None
     timings = {"fc_search": search.seconds, "optimization": opt.seconds, "regions": regions.seconds}
     initial, optimal = search.grasp, opt.grasp
-    if objective == "tolerance":
-        from .widening import extra_starts, widen_regions
-
-        t0 = time.perf_counter()
-        report(stage, f"{STAGES[3]}: Algorithm 2 from {n_starts} further starts")
-        more = extra_starts(surface, n_starts, rng, method=method, tolerances=tolerances)
-        report(stage, f"{STAGES[3]}: search from {n_starts + 1} starts")
-        widening = widen_regions(
-            surface, [opt.grasp, *more], regions.min_quality, rng=rng, tolerances=tolerances
-        )
-        timings["tolerance_search"] = time.perf_counter() - t0
     if coverage == "face":  # follow the zones inside faces, then measure
-        from .widening import certify_best
-
-        t0 = time.perf_counter()
-        # the search compares grasps by estimates: measure its best few exactly, and
-        # Algorithm 2's grasp, and keep the widest (so never narrower than Algorithm 2's)
-        ranked = () if widening is None else widening.ranked
-        cert, reference = certify_best(
-            surface,
-            opt.grasp,
-            ranked,
-            regions.min_quality,
-            refine_levels,
-            alpha,
-            tolerances,
-            keep=search.grasp.faces,  # recorded as the initial grasp: keep its centroids
-            fit=objective == "tolerance",  # the widest in zones fitted to its regions
-            refit=effort == "full",
-            stage=within(stage, STAGES[4]),
-        )
-        timings["certification"] = time.perf_counter() - t0
-        if cert.surface.kind == "fingertip":  # no two fingertips may overlap anywhere
-            from .widening import kept_apart
-
-            alone = cert is reference  # Algorithm 2's regions are the widest
-
-            t0 = time.perf_counter()
-            report(stage, STAGES[5])
-            before = cert.aims.min_radius
-            cert, removed = kept_apart(cert)
-            timings["separation"] = time.perf_counter() - t0
-            separation = {
-                "faces_removed": removed,
-                "tolerance_before_m": _finite(before),
-                "tolerance_after_m": _finite(cert.aims.min_radius),
-            }
+        # the search, from its own random stream each restart, and its certification: the
+        # widest restart is kept (the first is the one-restart result, so never narrower)
+        streams, best, widths = [rng], None, []
+        for j in range(restarts):
+            if j == 1:  # seeded from the first one's stream once it is done: reproducible
+                seeds = rng.integers(2**63, size=restarts - 1)
+                streams += [np.random.default_rng(int(x)) for x in seeds]
+            try_ = _search_and_certify(
+                surface,
+                opt,
+                search,
+                regions,
+                streams[j],
+                objective=objective,
+                method=method,
+                n_starts=n_starts,
+                effort=effort,
+                alpha=alpha,
+                refine_levels=refine_levels,
+                tolerances=tolerances,
+                stage=_labelled(stage, f"restart {j + 1} of {restarts}", restarts > 1),
+            )
+            widths.append(_finite(try_["cert"].aims.min_radius))
+            for key, value in try_["timings"].items():
+                timings[key] = timings.get(key, 0.0) + value
+            if best is None or try_["cert"].aims.min_radius > best["cert"].aims.min_radius:
+                best, kept = try_, j
+        widening, cert, reference = best["widening"], best["cert"], best["reference"]
+        separation, alone = best["separation"], best["alone"]
+        if restarts > 1:
+            restart_record = {"tolerance_m": widths, "kept": kept}
+        if cert.surface.kind == "fingertip":
             # every contact of every region face proven in its zone, not only sampled
-            from .widening import proven
+            from .widening import kept_apart, proven
 
             t0 = time.perf_counter()
             report(stage, STAGES[6])
@@ -309,6 +386,8 @@ def run_pipeline(
         }
         history["zones"] = cert.zones
         history["effort"] = effort
+    if restart_record is not None:
+        history["restarts"] = restart_record
     if separation is not None:
         history["separation"] = separation
     if proof is not None:
@@ -383,6 +462,7 @@ def compute_icr(
     max_edge: float | str | None = "auto",
     n_starts: int = DEFAULT_STARTS,
     effort: str = "full",
+    restarts: int = 1,
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     units: str | None = None,
     body: str | None = None,
@@ -424,6 +504,11 @@ def compute_icr(
         fits of the zones (:data:`icr.widening.EFFORTS`): 1.6 to 3 times faster with 8 mm
         fingertips on YCB scans, 4 to 18 % narrower (never wider). Ignored by the quality
         objective, which has no such fits.
+    restarts : int
+        Searches of the tolerance objective (with its ``n_starts``), each from its own random
+        stream and each certified; the widest, after its fingertips are kept apart, is kept
+        and proven. The first is the one-restart search, so more are never narrower, and take
+        about as many times as long. Only with ``objective="tolerance"``.
     tolerances : Tolerances
     units, body : str, optional
         The file's units and which body to keep: see :func:`load_surface`.
@@ -457,6 +542,7 @@ def compute_icr(
         objective=objective,
         n_starts=n_starts,
         effort=effort,
+        restarts=restarts,
         n_fingers=n_fingers,
         alpha=alpha,
         seed=seed,

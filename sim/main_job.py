@@ -46,8 +46,9 @@ class JobSettings:
     ----------
     finger_radius : float or None, m
         Fingertip radius; None: :func:`icr.pipeline.default_finger_radius`.
-    fingers, alpha, seed, objective, starts, effort
-        As :func:`icr.pipeline.analyse` (``n_fingers``, ``n_starts``, ``effort``).
+    fingers, alpha, seed, objective, starts, effort, restarts
+        As :func:`icr.pipeline.analyse` (``n_fingers``, ``n_starts``, ``effort``,
+        ``restarts``).
     units, body : str or None
         The file's units and which body to keep (:func:`icr.load_surface`).
     samples, controls : int
@@ -67,6 +68,7 @@ class JobSettings:
     objective: str = "tolerance"
     starts: int = DEFAULT_STARTS
     effort: str = "full"
+    restarts: int = 1
     units: str | None = None
     body: str | None = None
     samples: int = 200
@@ -93,6 +95,8 @@ class JobSettings:
         ``threads``, ``pool``)."""
         d = self.to_dict()
         del d["workers"], d["threads"], d["pool"]
+        if d["restarts"] == 1:  # the outcome of every batch made before restarts existed
+            del d["restarts"]
         return d
 
 
@@ -167,6 +171,7 @@ def run_main_job(
         objective=settings.objective,
         n_starts=settings.starts,
         effort=settings.effort,
+        restarts=settings.restarts,
         stage=stage,
     )
     report_stage(stage, "pictures: regions, convergence, the regions' grasp qualities")

@@ -195,6 +195,7 @@ def run_study(
     objective="tolerance",
     n_starts=None,
     effort="full",
+    restarts=1,
     progress=None,
     stage=None,
 ):
@@ -202,13 +203,14 @@ def run_study(
 
     Regions are computed for spherical fingertips (``finger_radius``, default
     :func:`icr.pipeline.default_finger_radius`; 0 for point contacts) with face coverage and
-    ``objective`` (with ``n_starts`` further starts, default the pipeline's, and ``effort``:
-    :func:`icr.compute_icr`). For each alpha: ``Q_r``, region sizes and areas, number of
-    guaranteed grasps and tolerance. At ``alpha``, the aim points of the regions and the first
-    force-closure grasp are perturbed with errors of standard deviation ``sigma_factors``
-    times the tolerance (default 0.1 to 5), ``n`` grasps per level, ``n_physics`` of them
-    simulated. ``progress``: called with 1 after each alpha's analysis and each error study;
-    ``stage``: with the name of each analysis step as it starts (:func:`icr.analyse`).
+    ``objective`` (with ``n_starts`` further starts, default the pipeline's, ``effort`` and
+    ``restarts``: :func:`icr.compute_icr`). For each alpha: ``Q_r``, region sizes and areas,
+    number of guaranteed grasps and tolerance. At ``alpha``, the aim points of the regions and
+    the first force-closure grasp are perturbed with errors of standard deviation
+    ``sigma_factors`` times the tolerance (default 0.1 to 5), ``n`` grasps per level,
+    ``n_physics`` of them simulated. ``progress``: called with 1 after each alpha's analysis
+    and each error study; ``stage``: with the name of each analysis step as it starts
+    (:func:`icr.analyse`).
     """
     import mujoco
 
@@ -241,6 +243,7 @@ def run_study(
             objective=objective,
             effort=effort,
             n_starts=starts,
+            restarts=restarts,
             stage=within(stage, f"alpha {a:g}"),
         )
         pipelines[a] = p
@@ -328,6 +331,7 @@ def run_study(
         "objective": objective,
         "n_starts": starts,
         "effort": effort,
+        "restarts": restarts,
         "sigma_factors": list(factors),
         "sigmas_m": sigmas,
         "tolerance_m": tol,

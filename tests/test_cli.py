@@ -88,6 +88,7 @@ def _write(tmp_path, name, text):
         # the error names the option the user gave
         (lambda t: [MODELS / "box.obj", "--tradeoff-alphas", "0.5"], "--tradeoff-alphas needs"),
         (lambda t: [MODELS / "box.obj", "--tradeoff"], "--tradeoff needs --coverage face"),
+        (lambda t: [MODELS / "box.obj", "--restarts", "2"], "searches of the tolerance objective"),
     ],
 )
 def test_bad_input_is_one_clear_line(tmp_path, capsys, make_args, message):

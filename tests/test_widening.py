@@ -360,3 +360,40 @@ def test_tradeoff_never_narrows_as_less_quality_is_asked():
         (0.1, 4.46e-3, 0.1),
         (0.2, 2.72e-3, 0.2),
     ]
+
+
+def test_restarts_keep_the_widest_and_the_first_is_the_one_restart_search(box_runs):
+    """Each restart searches from its own random stream and is certified; the widest is kept.
+    The first restart is the one-restart search itself (bit for bit), so more restarts are
+    never narrower; the kept regions keep the guarantee (qhull on grasps anywhere in them)."""
+    s = box_runs[1].searched
+    settings = dict(alpha=0.5, seed=0, coverage="face", objective="tolerance", effort="quick")
+    one = icr.run_pipeline(s, n_starts=0, **settings).result
+    steps = []
+    p = icr.run_pipeline(s, n_starts=0, restarts=2, stage=steps.append, **settings)
+    two = p.result
+    record = two.history["restarts"]
+    assert "restarts" not in one.history
+    assert record["tolerance_m"][0] == one.tolerance["min_m"]
+    assert two.tolerance["min_m"] == max(record["tolerance_m"]) >= one.tolerance["min_m"]
+    assert record["tolerance_m"][record["kept"]] == two.tolerance["min_m"]
+    assert two.min_quality == one.min_quality
+    # every step still begins with its stage's name, the restart after it
+    assert all(any(step.startswith(x) for x in STAGES) for step in steps), steps
+    assert any(step.endswith("[restart 2 of 2]") for step in steps)
+    w = _random_region_wrenches(p.surface, two.regions, np.random.default_rng(5), 3000)
+    worst = min(quality_qhull(x) for x in w)
+    assert worst >= two.min_quality - QHULL_SLACK, (worst, two.min_quality)
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        (dict(objective="tolerance", restarts=0), "restarts must be"),
+        (dict(objective="tolerance", restarts=1.5), "restarts must be an integer"),
+        (dict(objective="quality", restarts=2), "searches of the tolerance objective"),
+    ],
+)
+def test_bad_restarts_are_refused(box_runs, settings, message):
+    with pytest.raises(icr.ParameterError, match=message):
+        icr.run_pipeline(box_runs[1].searched, coverage="face", **settings)

@@ -156,6 +156,13 @@ def add_core_options(p, *, objective: str, finger_radius):
         "last fits of the zones: 1.6 to 3 times faster on YCB scans, 4 to 18 %% narrower "
         "(no effect with --objective quality)",
     )
+    p.add_argument(
+        "--restarts",
+        type=positive_int,
+        default=1,
+        help="searches of the tolerance objective, each from its own random stream, the "
+        "widest kept: never narrower than one, as many times slower (default 1)",
+    )
     if finger_radius is None:
         p.add_argument(
             "--finger-radius",
@@ -224,6 +231,18 @@ def _count(n: int, noun: str) -> str:
     return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
+def _restart_lines(r) -> list[str]:
+    """Each restart's tolerance (certified, fingertips kept apart) and which was kept."""
+    restarts = r.history.get("restarts")
+    if restarts is None:
+        return []
+    each = ", ".join(mm(x) for x in restarts["tolerance_m"])
+    return [
+        f"restarts    {len(restarts['tolerance_m'])} searches (the times above are their sum): "
+        f"{each} mm; restart {restarts['kept'] + 1}'s kept"
+    ]
+
+
 def summary(p, wall: float) -> str:
     """What the analysis found, phase by phase, as the commands print it."""
     r, s = p.result, p.surface
@@ -258,6 +277,7 @@ def summary(p, wall: float) -> str:
             if p.widening is not None
             else []
         ),
+        *_restart_lines(r),
         f"regions     faces per finger: {sizes}",
         f"grasps      {r.n_grasps:,} distinct guaranteed grasps (quality >= Q_r)",
         tolerance_line(r),

@@ -87,6 +87,7 @@ def job_settings(args, *, workers: int = 2):
         objective=args.objective,
         starts=args.starts,
         effort=args.effort,
+        restarts=args.restarts,
         units=args.units,
         body=args.body,
         samples=args.samples,

@@ -164,6 +164,7 @@ def run(args) -> int:
             objective=args.objective,
             n_starts=args.starts,
             effort=args.effort,
+            restarts=args.restarts,
             stage=stage,
         )
     wall = time.perf_counter() - t0

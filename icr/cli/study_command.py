@@ -134,6 +134,7 @@ def run(args) -> int:
             objective=args.objective,
             n_starts=args.starts,
             effort=args.effort,
+            restarts=args.restarts,
             progress=bar.update,
             stage=bar.set_postfix_str,  # the step of the analysis at hand
         )
