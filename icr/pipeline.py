@@ -197,6 +197,46 @@ def _search_and_certify(
     }
 
 
+def _prove(attempt) -> dict:
+    """Every contact of an attempt's regions proven in its zone (:func:`icr.widening.proven`),
+    Algorithm 2's regions proven too where the proof cuts the attempt's below them (the wider
+    kept), and the fingertips kept apart again where faces were removed: ``{"cert", "proof",
+    "separation"}``. Raises :class:`RegionError` where a grasp face itself is unproven."""
+    from .errors import RegionError
+    from .widening import kept_apart, proven
+
+    cert, reference, alone = attempt["cert"], attempt["reference"], attempt["alone"]
+    separation = dict(attempt["separation"])
+    before = cert.aims.min_radius
+    failed = None
+    try:
+        proved, proof = proven(cert)
+    except RegionError as exc:  # a grasp face itself unproven
+        proved, proof, failed = None, None, exc
+    short = proved is None or (
+        proof["faces_removed"] and proved.aims.min_radius < reference.aims.min_radius
+    )
+    if short and not alone:
+        # the proof cut the widest below Algorithm 2's regions: prove those too, and
+        # keep the wider (the result is never narrower than Algorithm 2's proven)
+        try:
+            other, _ = kept_apart(reference)
+            other, found = proven(other)
+        except RegionError:
+            other = None
+        if other is not None and (proved is None or other.aims.min_radius > proved.aims.min_radius):
+            proved, proof = other, {**found, "kept": "algorithm_2"}
+    if proved is None:
+        raise failed
+    if proof["faces_removed"]:  # aim points searched again: cut apart along them
+        proved, more = kept_apart(proved)
+        separation["faces_removed"] += more
+    proof.pop("seconds")
+    proof["tolerance_before_m"] = _finite(before)
+    proof["tolerance_after_m"] = _finite(proved.aims.min_radius)
+    return {"cert": proved, "proof": proof, "separation": separation}
+
+
 def run_pipeline(
     surface: ContactSurface,
     *,
@@ -299,73 +339,73 @@ def run_pipeline(
     initial, optimal = search.grasp, opt.grasp
     if coverage == "face":  # follow the zones inside faces, then measure
         # the search, from its own random stream each restart, and its certification: the
-        # widest restart is kept (the first is the one-restart result, so never narrower)
-        streams, best, widths = [rng], None, []
+        # widest restart is kept; the first is the one-restart search, and is proven too where
+        # the proof cuts the widest below it, so restarts are never narrower than one
+        streams, first, best, widths = [rng], None, None, []
         for j in range(restarts):
             if j == 1:  # seeded from the first one's stream once it is done: reproducible
                 seeds = rng.integers(2**63, size=restarts - 1)
                 streams += [np.random.default_rng(int(x)) for x in seeds]
-            try_ = _search_and_certify(
-                surface,
-                opt,
-                search,
-                regions,
-                streams[j],
-                objective=objective,
-                method=method,
-                n_starts=n_starts,
-                effort=effort,
-                alpha=alpha,
-                refine_levels=refine_levels,
-                tolerances=tolerances,
-                stage=_labelled(stage, f"restart {j + 1} of {restarts}", restarts > 1),
-            )
-            widths.append(_finite(try_["cert"].aims.min_radius))
-            for key, value in try_["timings"].items():
+            try:
+                attempt = _search_and_certify(
+                    surface,
+                    opt,
+                    search,
+                    regions,
+                    streams[j],
+                    objective=objective,
+                    method=method,
+                    n_starts=n_starts,
+                    effort=effort,
+                    alpha=alpha,
+                    refine_levels=refine_levels,
+                    tolerances=tolerances,
+                    stage=_labelled(stage, f"restart {j + 1} of {restarts}", restarts > 1),
+                )
+            except RegionError:  # a later restart's surface split about its own grasps
+                if j == 0:
+                    raise
+                widths.append(None)
+                continue
+            attempt["restart"] = j
+            widths.append(_finite(attempt["cert"].aims.min_radius))
+            for key, value in attempt["timings"].items():
                 timings[key] = timings.get(key, 0.0) + value
-            if best is None or try_["cert"].aims.min_radius > best["cert"].aims.min_radius:
-                best, kept = try_, j
-        widening, cert, reference = best["widening"], best["cert"], best["reference"]
-        separation, alone = best["separation"], best["alone"]
-        if restarts > 1:
-            restart_record = {"tolerance_m": widths, "kept": kept}
-        if cert.surface.kind == "fingertip":
+            if j == 0:
+                first = attempt
+            if best is None or attempt["cert"].aims.min_radius > best["cert"].aims.min_radius:
+                best = attempt
+        kept = best
+        if best["cert"].surface.kind == "fingertip":
             # every contact of every region face proven in its zone, not only sampled
-            from .widening import kept_apart, proven
-
             t0 = time.perf_counter()
             report(stage, STAGES[6])
-            before = cert.aims.min_radius
-            failed = None
             try:
-                proved, proof = proven(cert)
-            except RegionError as exc:  # a grasp face itself unproven
-                proved, proof, failed = None, None, exc
-            short = proved is None or (
-                proof["faces_removed"] and proved.aims.min_radius < reference.aims.min_radius
-            )
-            if short and not alone:
-                # the proof cut the widest below Algorithm 2's regions: prove those too, and
-                # keep the wider (the result is never narrower than Algorithm 2's proven)
+                done = _prove(best)
+            except RegionError:
+                if best is first:
+                    raise
+                done = None
+            if best is not first and (
+                done is None or done["cert"].aims.min_radius < first["cert"].aims.min_radius
+            ):
                 try:
-                    other, _ = kept_apart(reference)
-                    other, found = proven(other)
+                    other = _prove(first)
                 except RegionError:
+                    if done is None:
+                        raise
                     other = None
                 if other is not None and (
-                    proved is None or other.aims.min_radius > proved.aims.min_radius
+                    done is None or other["cert"].aims.min_radius > done["cert"].aims.min_radius
                 ):
-                    proved, proof = other, {**found, "kept": "algorithm_2"}
-            if proved is None:
-                raise failed
-            if proof["faces_removed"]:  # aim points searched again: cut apart along them
-                proved, more = kept_apart(proved)
-                separation["faces_removed"] += more
-            cert = proved
-            proof.pop("seconds")
-            proof["tolerance_before_m"] = _finite(before)
-            proof["tolerance_after_m"] = _finite(cert.aims.min_radius)
+                    done, kept = other, first
+            cert, proof, separation = done["cert"], done["proof"], done["separation"]
             timings["proof"] = time.perf_counter() - t0
+        else:
+            cert = best["cert"]
+        widening, reference = kept["widening"], kept["reference"]
+        if restarts > 1:
+            restart_record = {"tolerance_m": widths, "kept": kept["restart"]}
         surface, grasp, final, aims = cert.surface, cert.grasp, cert.regions, cert.aims
         initial, optimal = cert.moved(initial), cert.moved(optimal)
     notes = list(surface.warnings)

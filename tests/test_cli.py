@@ -457,3 +457,18 @@ def test_the_analysis_shows_its_step_on_a_terminal_only():
     assert len(set(step)) >= 2, step  # redrawn with a later time
     assert shown.getvalue().endswith("\r")  # the line is cleared when the analysis ends
     assert piped.getvalue() == ""  # nothing in a log or a pipe
+
+
+@pytest.mark.parametrize("command", ["run", "batch"])
+def test_restarts_of_the_quality_objective_are_refused_before_any_work(tmp_path, capsys, command):
+    """Restarts are searches of the tolerance objective: asked of the quality objective they are
+    refused in one line before any object is analysed (a batch would otherwise fail each)."""
+    where = (
+        [MODELS / "box.obj", "--out-dir", tmp_path / "o"]
+        if command == "run"
+        else [MODELS, "--out", tmp_path / "o"]
+    )
+    code, _, err = _run([command, *where, "--objective", "quality", "--restarts", "2"], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert "--restarts 2 are searches of the tolerance objective" in err
+    assert not (tmp_path / "o").exists()

@@ -362,17 +362,28 @@ def test_tradeoff_never_narrows_as_less_quality_is_asked():
     ]
 
 
-def test_restarts_keep_the_widest_and_the_first_is_the_one_restart_search(box_runs):
+def test_restarts_keep_the_widest_and_the_first_is_the_one_restart_search(box_runs, monkeypatch):
     """Each restart searches from its own random stream and is certified; the widest is kept.
-    The first restart is the one-restart search itself (bit for bit), so more restarts are
-    never narrower; the kept regions keep the guarantee (qhull on grasps anywhere in them)."""
+    The first restart is the one-restart search itself, so more restarts are never narrower;
+    the kept regions keep the guarantee (qhull on grasps anywhere in them). Point contacts: no
+    proof follows, so the kept tolerance is the largest restart's."""
+    import icr.widening as widening
+
     s = box_runs[1].searched
     settings = dict(alpha=0.5, seed=0, coverage="face", objective="tolerance", effort="quick")
     one = icr.run_pipeline(s, n_starts=0, **settings).result
+    streams, search = [], widening.widen_regions
+
+    def spied(*args, rng=None, **kw):
+        streams.append(rng)
+        return search(*args, rng=rng, **kw)
+
+    monkeypatch.setattr(widening, "widen_regions", spied)
     steps = []
     p = icr.run_pipeline(s, n_starts=0, restarts=2, stage=steps.append, **settings)
     two = p.result
     record = two.history["restarts"]
+    assert len(streams) == 2 and streams[0] is not streams[1]  # a stream of its own each
     assert "restarts" not in one.history
     assert record["tolerance_m"][0] == one.tolerance["min_m"]
     assert two.tolerance["min_m"] == max(record["tolerance_m"]) >= one.tolerance["min_m"]
@@ -384,6 +395,30 @@ def test_restarts_keep_the_widest_and_the_first_is_the_one_restart_search(box_ru
     w = _random_region_wrenches(p.surface, two.regions, np.random.default_rng(5), 3000)
     worst = min(quality_qhull(x) for x in w)
     assert worst >= two.min_quality - QHULL_SLACK, (worst, two.min_quality)
+
+
+def test_a_restart_that_fails_leaves_the_one_restart_result(box_runs, monkeypatch):
+    """A later restart whose certification raises (its surface split about its own grasps) is
+    recorded as None and skipped: the result is then the one-restart search's, bit for bit."""
+    import icr.pipeline as pipeline
+
+    s = box_runs[1].searched
+    settings = dict(alpha=0.5, seed=0, coverage="face", objective="tolerance", effort="quick")
+    one = icr.run_pipeline(s, n_starts=0, **settings).result
+    calls, certify = [], pipeline._search_and_certify
+
+    def second_fails(*args, **kw):
+        calls.append(1)
+        if len(calls) == 2:
+            raise icr.RegionError("the grasp's faces are too large (a test)")
+        return certify(*args, **kw)
+
+    monkeypatch.setattr(pipeline, "_search_and_certify", second_fails)
+    two = icr.run_pipeline(s, n_starts=0, restarts=2, **settings).result
+    assert two.history["restarts"] == {"tolerance_m": [one.tolerance["min_m"], None], "kept": 0}
+    assert two.regions == one.regions and two.grasp == one.grasp
+    assert two.aim_points == one.aim_points and two.tolerance == one.tolerance
+    assert two.zone_normals == one.zone_normals
 
 
 @pytest.mark.parametrize(

@@ -161,7 +161,8 @@ def add_core_options(p, *, objective: str, finger_radius):
         type=positive_int,
         default=1,
         help="searches of the tolerance objective, each from its own random stream, the "
-        "widest kept: never narrower than one, as many times slower (default 1)",
+        "widest kept: never narrower than one, about as many times slower; the trade-off's "
+        "other alphas search once (default 1)",
     )
     if finger_radius is None:
         p.add_argument(

@@ -79,6 +79,15 @@ def job_settings(args, *, workers: int = 2):
     whose objects test their grasps in one process each: ``workers=1``)."""
     from sim.main_job import JobSettings
 
+    from ..errors import IcrError
+
+    if args.restarts > 1 and args.objective != "tolerance":  # refused before any object
+        raise IcrError(
+            f"--restarts {args.restarts} are searches of the tolerance objective: use "
+            "--objective tolerance, or one restart"
+        )
+    if args.restarts > 100:
+        raise IcrError(f"--restarts must be at most 100; got {args.restarts}")
     return JobSettings(
         finger_radius=args.finger_radius,
         fingers=args.fingers,
