@@ -7,7 +7,8 @@ contact points, as the product reported it before aim points; what the proof of 
 removed (:func:`icr.widening.proven`). Prints a Markdown table and
 writes it as JSON with the machine's core count.
 
-    python scripts/tolerance_table.py [--alpha 0.5] [--seed 0] [--effort quick] [--out table.json]
+    python scripts/tolerance_table.py [--alpha 0.5] [--seed 0] [--effort quick] [--restarts 4]
+                                      [--out table.json]
     python scripts/tolerance_table.py --same-quality-as old.json   # each object at old's Q_r
 
 ``--same-quality-as`` compares at one guarantee: each object's alpha is set so that its Q_r is
@@ -62,6 +63,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--starts", type=int, default=icr.pipeline.DEFAULT_STARTS)
     ap.add_argument("--effort", choices=EFFORTS, default="full")
+    ap.add_argument(
+        "--restarts", type=int, default=1, help="searches of the tolerance objective (widest kept)"
+    )
     ap.add_argument("--only", nargs="*", help="names to run (default: all)")
     ap.add_argument("--out", type=Path, help="write the rows as JSON")
     ap.add_argument(
@@ -110,6 +114,7 @@ def main() -> None:
                     objective=objective,
                     n_starts=args.starts,
                     effort=args.effort,
+                    restarts=args.restarts if objective == "tolerance" else 1,
                 )
             except icr.IcrError as exc:
                 out[objective] = {"error": str(exc), "seconds": time.perf_counter() - t0}
