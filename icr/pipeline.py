@@ -380,25 +380,22 @@ def run_pipeline(
             # every contact of every region face proven in its zone, not only sampled
             t0 = time.perf_counter()
             report(stage, STAGES[6])
-            try:
-                done = _prove(best)
-            except RegionError:
-                if best is first:
-                    raise
-                done = None
-            if best is not first and (
-                done is None or done["cert"].aims.min_radius < first["cert"].aims.min_radius
-            ):
-                try:
-                    other = _prove(first)
-                except RegionError:
-                    if done is None:
-                        raise
-                    other = None
-                if other is not None and (
-                    done is None or other["cert"].aims.min_radius > done["cert"].aims.min_radius
+            # the widest restart, then the first where the proof cut the widest below it
+            done, failed = None, None
+            for candidate in (best,) if best is first else (best, first):
+                if done is not None and (
+                    done["cert"].aims.min_radius >= first["cert"].aims.min_radius
                 ):
-                    done, kept = other, first
+                    break
+                try:
+                    found = _prove(candidate)
+                except RegionError as exc:  # a grasp face itself unproven
+                    failed = exc
+                    continue
+                if done is None or found["cert"].aims.min_radius > done["cert"].aims.min_radius:
+                    done, kept = found, candidate
+            if done is None:
+                raise failed
             cert, proof, separation = done["cert"], done["proof"], done["separation"]
             timings["proof"] = time.perf_counter() - t0
         else:
